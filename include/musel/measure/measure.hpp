@@ -33,20 +33,20 @@ struct measure_options {
   double tolerance = 1e-12;
   std::size_t max_iterations = 100000;
   /// automatic picks direct up to this many states, bicgstab above. Sparse LU fill grows fast
-  /// on weakly structured plants (bench/README.md: on random chains 500 states take 19 ms,
-  /// 1000 take 0.14 s and 2000 nearly a second, against under a millisecond for BiCGSTAB).
+  /// on weakly structured plants (bench/README.md: on random chains 500 states take 22 ms,
+  /// 1000 take 0.14 s and 2000 a second, against 0.3–1.3 ms for BiCGSTAB).
   std::size_t direct_limit = 500;
   /// Initial guess for the iterative solvers (empty: χ). Used to warm-start synthesis.
   std::span<const double> warm_start = {};
 };
 
 /// What a solve did. `error_bound` is a certified bound on ‖μ − μ̂‖∞ for every method:
-/// (‖r‖∞ + δ)/(1 − τ), with the residual r evaluated on the event costs in compensated
-/// arithmetic and δ bounding the rounding of that evaluation, so the bound holds in floating
-/// point too. `status` is converged exactly when error_bound ≤ tolerance (direct: when the
-/// factorisation succeeded). A tolerance below what double precision can certify for the
-/// plant (about u·‖μ‖∞/(1 − τ)) gives the most accurate μ̂ that can be certified, and
-/// not_converged.
+/// (‖r‖∞ + δ)/(1 − τ), with the residual r evaluated on the event costs (plainly, or in
+/// compensated arithmetic when the plain rounding bound is too weak) and δ bounding the
+/// rounding of that evaluation, so the bound holds in floating point too. `status` is converged
+/// exactly when error_bound ≤ tolerance (direct: when the factorisation succeeded). A tolerance
+/// below what double precision can certify for the plant (about u·‖μ‖∞/(1 − τ)) gives the most
+/// accurate μ̂ that can be certified, and not_converged.
 struct solve_report {
   /// The method that produced μ (automatic resolves to one; bicgstab may fall back to
   /// gauss_seidel when it stagnates).
