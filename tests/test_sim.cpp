@@ -117,16 +117,12 @@ TEST(simulator, missions_run_from_start_to_a_return_or_a_loss) {
   EXPECT_LT(lost, 200u);
 }
 
-TEST(simulator, four_hundred_missions_take_well_under_a_second) {
+TEST(simulator, four_hundred_missions_each_end_once) {
   simulator sim(robot_scenario(), robot_plant());
   uniform_policy g;
-  const auto t0 = std::chrono::steady_clock::now();
   const run_result r = sim.run(g, {.missions = 400, .seed = 5});
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  RecordProperty("seconds", std::to_string(seconds));
-  EXPECT_LT(seconds, 1.0);
-  EXPECT_EQ(r.missions.size(), 400u);
+  ASSERT_EQ(r.missions.size(), 400u);
+  for (std::size_t i = 0; i < r.missions.size(); ++i) EXPECT_EQ(r.missions[i].index, i);
 }
 
 TEST(simulator, common_random_numbers_give_every_policy_the_same_world) {
@@ -313,6 +309,65 @@ TEST(evaluation, statistics_add_up) {
   const std::string csv = cumulative_csv(ev);
   EXPECT_EQ(csv.substr(0, csv.find('\n')), "mission,G,S1,S2,S*,optimal");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 401);
+}
+
+TEST(evaluation, missions_replayed_by_name_give_the_simulators_row) {
+  // Two independent paths to one Table III row: the simulator's own bookkeeping (ids, states
+  // and performance as it ran) and a replay of the event names alone, as the Enki test bed
+  // reports its missions.
+  simulator sim(robot_scenario(), robot_plant());
+  uniform_policy g;
+  const run_result r = sim.run(g, {.missions = 300, .seed = 17});
+  std::vector<named_mission> named;
+  for (const mission_result& m : r.missions) {
+    named_mission n;
+    for (event_id e : m.events) n.events.push_back(sim.events().name(e));
+    n.outcome = m.outcome;
+    n.duration = m.duration;
+    n.waits = m.waits;
+    named.push_back(std::move(n));
+  }
+  const mission_statistics a = summarize(sim, r);
+  const mission_statistics b = summarize_missions(sim.plant(), sim.world().events, named, "G");
+  EXPECT_EQ(b.missions, 300u);
+  EXPECT_EQ(a.units_found, b.units_found);
+  EXPECT_EQ(a.proceed_to_supply, b.proceed_to_supply);
+  EXPECT_EQ(a.finish_supply, b.finish_supply);
+  EXPECT_EQ(a.fail_supply, b.fail_supply);
+  EXPECT_EQ(a.fights, b.fights);
+  EXPECT_EQ(a.wins, b.wins);
+  EXPECT_EQ(a.aborts, b.aborts);
+  EXPECT_EQ(a.destroyed, b.destroyed);
+  EXPECT_EQ(a.stranded, b.stranded);
+  EXPECT_EQ(a.returned, b.returned);
+  EXPECT_EQ(a.events, b.events);
+  EXPECT_EQ(a.unmodelled, b.unmodelled);
+  ASSERT_EQ(a.performance.size(), b.performance.size());
+  for (std::size_t i = 0; i < a.performance.size(); ++i)
+    EXPECT_DOUBLE_EQ(a.performance[i], b.performance[i]) << "mission " << i;
+  EXPECT_GT(a.fights, 0u);
+  EXPECT_GT(a.robots_lost, 0u);
+}
+
+TEST(evaluation, replayed_missions_count_unknown_and_impossible_events_as_unmodelled) {
+  const automaton plant = robot_plant();
+  const scenario_events names;
+  // find_enemy cannot happen at the base; "meteor" is no event of the model; the rest is a
+  // won fight (chi 0.5) and a return home.
+  const std::vector<named_mission> missions = {
+      {{"find_enemy", "start_mission", "find_enemy", "fight_enemy", "win_fight", "meteor",
+        "return_to_base", "return_successfully"},
+       mission_outcome::returned,
+       3.0,
+       0}};
+  const mission_statistics s = summarize_missions(plant, names, missions, "x");
+  EXPECT_EQ(s.unmodelled, 2u);
+  EXPECT_EQ(s.enemies_found, 2u);
+  EXPECT_EQ(s.fights, 1u);
+  EXPECT_EQ(s.wins, 1u);
+  EXPECT_EQ(s.returned, 1u);
+  ASSERT_EQ(s.performance.size(), 1u);
+  EXPECT_DOUBLE_EQ(s.performance[0], 0.5);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <functional>
+#include <optional>
 
 #include "musel/error.hpp"
 #include "musel/measure/measure.hpp"
@@ -18,51 +19,114 @@ double mission_statistics::proceed_ratio() const {
              : static_cast<double>(proceed_to_supply) / static_cast<double>(units_found);
 }
 
+namespace {
+
+// The events of Table III that summarize() counts, resolved to ids of one event table.
+struct counted_events {
+  std::optional<event_id> blue, pink, enemy, proceed, finish, fail, fight, win, abort;
+
+  counted_events(const event_table& ev, const scenario_events& names) {
+    blue = ev.find(names.find_blue_unit);
+    pink = ev.find(names.find_pink_unit);
+    enemy = ev.find(names.find_enemy);
+    proceed = ev.find(names.proceed_to_supply);
+    finish = ev.find(names.finish_supply);
+    fail = ev.find(names.fail_supply);
+    fight = ev.find(names.fight_enemy);
+    win = ev.find(names.win_fight);
+    abort = ev.find(names.abort_mission);
+  }
+
+  void count(mission_statistics& s, event_id e) const {
+    s.units_found += e == blue || e == pink;
+    s.enemies_found += e == enemy;
+    s.proceed_to_supply += e == proceed;
+    s.finish_supply += e == finish;
+    s.fail_supply += e == fail;
+    s.fights += e == fight;
+    s.wins += e == win;
+    s.aborts += e == abort;
+  }
+};
+
+void count_outcome(mission_statistics& s, mission_outcome o) {
+  switch (o) {
+    case mission_outcome::returned:
+      ++s.returned;
+      break;
+    case mission_outcome::destroyed:
+      ++s.destroyed;
+      break;
+    case mission_outcome::stranded:
+      ++s.stranded;
+      break;
+    case mission_outcome::timeout:
+      ++s.timeouts;
+      break;
+  }
+}
+
+}  // namespace
+
 mission_statistics summarize(const simulator& sim, const run_result& r) {
-  const scenario_events& names = sim.world().events;
-  const event_table& ev = sim.events();
-  auto id = [&](const std::string& n) { return *ev.find(n); };
-  const event_id blue = id(names.find_blue_unit), pink = id(names.find_pink_unit),
-                 enemy = id(names.find_enemy), proceed = id(names.proceed_to_supply),
-                 finish = id(names.finish_supply), fail = id(names.fail_supply),
-                 fight = id(names.fight_enemy), win = id(names.win_fight),
-                 abort = id(names.abort_mission);
+  const counted_events counted(sim.events(), sim.world().events);
   mission_statistics s;
   s.name = r.policy;
   s.missions = r.missions.size();
   double sum = 0.0;
   for (const mission_result& m : r.missions) {
-    for (event_id e : m.events) {
-      s.units_found += e == blue || e == pink;
-      s.enemies_found += e == enemy;
-      s.proceed_to_supply += e == proceed;
-      s.finish_supply += e == finish;
-      s.fail_supply += e == fail;
-      s.fights += e == fight;
-      s.wins += e == win;
-      s.aborts += e == abort;
-    }
+    for (event_id e : m.events) counted.count(s, e);
     s.events += m.events.size();
     s.unmodelled += m.unmodelled;
     s.waits += m.waits;
     s.resyncs += m.resynced;
     s.mission_time += m.duration;
-    switch (m.outcome) {
-      case mission_outcome::returned:
-        ++s.returned;
-        break;
-      case mission_outcome::destroyed:
-        ++s.destroyed;
-        break;
-      case mission_outcome::stranded:
-        ++s.stranded;
-        break;
-      case mission_outcome::timeout:
-        ++s.timeouts;
-        break;
-    }
+    count_outcome(s, m.outcome);
     sum += m.performance;
     s.performance.push_back(m.performance);
+    s.cumulative.push_back(sum);
+  }
+  s.robots_lost = s.destroyed + s.stranded;
+  return s;
+}
+
+mission_statistics summarize_missions(const automaton& plant, const scenario_events& names,
+                                      const std::vector<named_mission>& missions,
+                                      std::string name) {
+  if (plant.initial() == no_state)
+    throw model_error("cannot replay missions: the plant has no initial state");
+  // Counted events the plant does not know still count (they are unmodelled wherever they
+  // happen), so they get ids past the plant's.
+  event_table known = plant.events();
+  for (const std::string* n : {&names.find_blue_unit, &names.find_pink_unit, &names.find_enemy,
+                               &names.proceed_to_supply, &names.finish_supply, &names.fail_supply,
+                               &names.fight_enemy, &names.win_fight, &names.abort_mission})
+    if (!known.find(*n)) known.add(*n, false);
+  const counted_events counted(known, names);
+  mission_statistics s;
+  s.name = std::move(name);
+  s.missions = missions.size();
+  double sum = 0.0;
+  for (const named_mission& m : missions) {
+    state_id q = plant.initial();
+    double performance = 0.0;
+    for (const std::string& n : m.events) {
+      const std::optional<event_id> e = known.find(n);
+      const state_id to = e && *e < plant.events().size() ? plant.next(q, *e) : no_state;
+      if (e) counted.count(s, *e);
+      if (to == no_state) {
+        ++s.unmodelled;
+        continue;
+      }
+      q = to;
+      performance += plant.chi(q);
+    }
+    s.events += m.events.size();
+    s.waits += m.waits;
+    s.mission_time += m.duration;
+    count_outcome(s, m.outcome);
+    sum += performance;
+    s.performance.push_back(performance);
     s.cumulative.push_back(sum);
   }
   s.robots_lost = s.destroyed + s.stranded;

@@ -50,6 +50,24 @@ struct mission_statistics {
 /// The Table III row of a run (counting events by the simulator's event names).
 mission_statistics summarize(const simulator& sim, const run_result& r);
 
+/// A mission known only by what the robot reported: its events by name and how it ended (a
+/// mission of the Enki arena, say, or a line of a trace file with its outcome).
+struct named_mission {
+  std::vector<std::string> events;
+  mission_outcome outcome = mission_outcome::returned;
+  double duration = 0.0;
+  std::size_t waits = 0;  ///< decisions where the supervisor enabled nothing
+};
+
+/// The Table III row of missions given by event names, replayed through `plant` (without
+/// costs is fine): each mission from the initial state, as the DES control module resets at
+/// every mission start. An event the plant does not allow at the replayed state (or does not
+/// know) is unmodelled and leaves the state unchanged; performance is Σ χ over the states
+/// entered by modelled events, as summarize() counts it. `names` are the scenario's event
+/// names (Table I). Throws model_error for a plant without initial state.
+mission_statistics summarize_missions(const automaton& plant, const scenario_events& names,
+                                      const std::vector<named_mission>& missions, std::string name);
+
 /// A supervisor to evaluate: a name, how to make a fresh policy, and μ at the initial state.
 struct contender {
   std::string name;
