@@ -268,6 +268,23 @@ TEST(ClosedLoop, PolicyJsonRoundTrip) {
   }
 }
 
+TEST(ClosedLoop, WrittenPolicyJsonReadsBackToTheSameFeedback) {
+  // The robot's optimum, written as policy JSON (what the Enki test bed hands the DCM) and
+  // read back; and the paper's rule on the counterexample, which disables b.
+  automaton robot =
+      build_plant(read_model(std::string(MUSEL_SOURCE_DIR) + "/examples/robot/plant.yaml"));
+  apply_costs(robot, read_costs_csv(std::string(MUSEL_SOURCE_DIR) + "/examples/robot/costs.csv"));
+  const synthesis_result opt = synthesize(robot);
+  const std::string text = state_feedback_json(robot, opt.policy);
+  EXPECT_EQ(parse_state_feedback_json(robot, text, "opt.json"), opt.policy);
+  automaton g = counterexample();
+  synthesis_options paper;
+  paper.rule = synthesis_rule::paper;
+  const synthesis_result p = synthesize(g, paper);
+  EXPECT_NE(p.policy, permissive(g));
+  EXPECT_EQ(parse_state_feedback_json(g, state_feedback_json(g, p.policy), "p.json"), p.policy);
+}
+
 TEST(ClosedLoop, SupervisorAutomatonProduct) {
   automaton g = counterexample();
   // A one-state supervisor that never allows b: b in its alphabet, no b transition.

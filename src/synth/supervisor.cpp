@@ -187,6 +187,22 @@ state_feedback parse_state_feedback_json(const automaton& plant, const std::stri
   return state_feedback_from_names(plant, policy_names(j, source));
 }
 
+std::string state_feedback_json(const automaton& plant, const state_feedback& f) {
+  validate(plant, f);
+  nlohmann::ordered_json enabled = nlohmann::ordered_json::object();
+  for (state_id s = 0; s < plant.num_states(); ++s) {
+    bool has = false;
+    for (const auto& t : plant.out(s)) has |= plant.events().controllable(t.event);
+    if (!has) continue;
+    nlohmann::ordered_json names = nlohmann::ordered_json::array();
+    for (event_id e : enabled_controllable(plant, f, s)) names.push_back(plant.events().name(e));
+    enabled[plant.state_name(s)] = std::move(names);
+  }
+  nlohmann::ordered_json j;
+  j["enabled"] = std::move(enabled);
+  return j.dump(2) + "\n";
+}
+
 supervisor read_supervisor(const automaton& plant, const std::filesystem::path& file) {
   std::string ext = file.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(),

@@ -69,6 +69,11 @@ state_feedback state_feedback_from_names(
 state_feedback parse_state_feedback_json(const automaton& plant, const std::string& text,
                                          const std::string& source);
 
+/// The policy JSON of `f` that parse_state_feedback_json (and read_supervisor, for a .json
+/// file) reads back to `f`: {"enabled": {state: [events]}} for every state where the plant
+/// has a controllable event, events by ascending id. Throws model_error when `f` does not fit.
+std::string state_feedback_json(const automaton& plant, const state_feedback& f);
+
 /// A supervisor is state feedback on the plant, or an automaton run beside it (for example
 /// a supcon result), synchronised on the events of its alphabet.
 using supervisor = std::variant<state_feedback, automaton>;
