@@ -27,4 +27,5 @@ set(MUSEL_SOURCES
   src/learn/qlearning.cpp
   src/report/paper.cpp
   src/report/gnuplot.cpp
+  src/dcm/session.cpp
 )
