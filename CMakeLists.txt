@@ -47,6 +47,11 @@ target_link_libraries(musel PUBLIC Threads::Threads
 if(OpenMP_CXX_FOUND)
   target_link_libraries(musel PUBLIC OpenMP::OpenMP_CXX)
 endif()
+# Enki (Debian libenki-dev), the 2D physics of the arena test bed (src/enki/).
+find_path(ENKI_INCLUDE_DIR enki/PhysicalEngine.h REQUIRED)
+find_library(ENKI_LIBRARY enki REQUIRED)
+target_include_directories(musel SYSTEM PRIVATE ${ENKI_INCLUDE_DIR})
+target_link_libraries(musel PRIVATE ${ENKI_LIBRARY})
 set_target_properties(musel PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 if(MUSEL_BUILD_TOOLS)

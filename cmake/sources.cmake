@@ -27,5 +27,9 @@ set(MUSEL_SOURCES
   src/learn/qlearning.cpp
   src/report/paper.cpp
   src/report/gnuplot.cpp
+  src/enki/arena.cpp
+  src/enki/world.cpp
+  src/enki/runner.cpp
+  src/enki/snapshot.cpp
   src/dcm/session.cpp
 )
