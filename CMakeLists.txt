@@ -33,6 +33,11 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
 find_package(OpenMP)
+# Standalone Asio (Debian: libasio-dev), header-only, for the DCM's TCP server and client.
+find_path(ASIO_INCLUDE_DIR asio.hpp)
+if(NOT ASIO_INCLUDE_DIR)
+  message(FATAL_ERROR "asio.hpp not found: install standalone Asio (Debian: apt-get install libasio-dev, or scripts/setup.sh)")
+endif()
 
 include(cmake/sources.cmake)
 add_library(musel ${MUSEL_SOURCES})
@@ -42,6 +47,8 @@ target_include_directories(musel PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE
                                  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_features(musel PUBLIC cxx_std_20)
 target_compile_options(musel PRIVATE -Wall -Wextra -Wpedantic)
+target_include_directories(musel SYSTEM PRIVATE ${ASIO_INCLUDE_DIR})
+target_compile_definitions(musel PRIVATE ASIO_STANDALONE ASIO_NO_DEPRECATED)
 target_link_libraries(musel PUBLIC Threads::Threads
                             PRIVATE Eigen3::Eigen yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
 if(OpenMP_CXX_FOUND)

@@ -32,4 +32,7 @@ set(MUSEL_SOURCES
   src/enki/runner.cpp
   src/enki/snapshot.cpp
   src/dcm/session.cpp
+  src/dcm/protocol.cpp
+  src/dcm/server.cpp
+  src/dcm/client.cpp
 )

@@ -1,15 +1,30 @@
 // The DES control module: session logic on the robot model, the JSON-lines protocol, the TCP
 // server and client, and hot reload of supervisors.
+#include <arpa/inet.h>
+#include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
-#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
+#include "musel/dcm/client.hpp"
+#include "musel/dcm/protocol.hpp"
+#include "musel/dcm/server.hpp"
 #include "musel/dcm/session.hpp"
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
@@ -411,4 +426,506 @@ TEST(dcm_session, the_same_seed_gives_the_same_mission_through_two_links) {
       ASSERT_TRUE(ra.ok) << ra.message;
     }
   }
+}
+
+// --------------------------------------------------------------------------------------------
+// The protocol, the TCP server and client (loopback only; every wait is bounded)
+
+namespace {
+
+nlohmann::json parse(const std::string& line) {
+  return nlohmann::json::parse(line);
+}
+
+std::string code_of(const std::string& line) {
+  const nlohmann::json j = parse(line);
+  return j.value("type", "") == "error" ? j.value("code", "") : "ok";
+}
+
+tcp_link_options quick() {
+  tcp_link_options o;
+  o.connect_timeout = std::chrono::milliseconds(2000);
+  o.timeout = std::chrono::milliseconds(5000);
+  return o;
+}
+
+// A good request after a bad one must still work.
+void expect_usable(tcp_link& link) {
+  const nlohmann::json j = parse(link.request(R"({"type":"decide"})"));
+  EXPECT_EQ(j.value("type", ""), "state") << j.dump();
+}
+
+}  // namespace
+
+TEST(dcm_protocol, a_connection_greets_and_answers_without_sockets) {
+  dcm d(config(decide_mode::sample));
+  dcm_connection c(d);
+  const nlohmann::json hello = parse(c.greeting());
+  EXPECT_EQ(hello["type"], "hello");
+  EXPECT_EQ(hello["protocol"], dcm_protocol_version);
+  EXPECT_EQ(hello["model"], "robot");
+  EXPECT_TRUE(hello["supervisor"].is_null());
+  EXPECT_EQ(hello["decide"], "sample");
+  EXPECT_EQ(hello["session"], 1);
+  EXPECT_EQ(hello["controllable"].size(), 8u);
+  EXPECT_EQ(hello["events"].size(), 21u);
+  const nlohmann::json r = parse(c.handle(R"({"type":"reset","seed":4,"id":"r1"})"));
+  EXPECT_EQ(r["type"], "state");
+  EXPECT_EQ(r["ok"], true);
+  EXPECT_EQ(r["id"], "r1");
+  EXPECT_EQ(r["state_name"], "base|full|ok");
+  EXPECT_TRUE(r["decision"].is_null());
+  EXPECT_TRUE(r["event"].is_null());
+  const nlohmann::json e = parse(c.handle(R"({"type":"event","event":"start_mission","id":7})"));
+  EXPECT_EQ(e["event"], "start_mission");
+  EXPECT_EQ(e["id"], 7);
+  EXPECT_EQ(e["state_name"], "searching|full|ok");
+  const nlohmann::json bye = parse(c.handle(R"({"type":"bye"})"));
+  EXPECT_EQ(bye["type"], "bye");
+  EXPECT_TRUE(c.closing());
+}
+
+TEST(dcm_protocol, every_malformed_request_gets_its_error_code_and_changes_nothing) {
+  dcm d(config(decide_mode::sample));
+  dcm_connection c(d);
+  c.handle(R"({"type":"reset","seed":1})");
+  c.handle(R"({"type":"event","event":"start_mission"})");
+  const std::vector<std::pair<std::string, std::string>> cases{
+      {"not json", "parse_error"},
+      {"{\"type\":\"reset\",", "parse_error"},
+      {"", "parse_error"},
+      {"   ", "parse_error"},
+      {"{\"type\":\"event\",\"event\":\"\xff\xfe\"}", "parse_error"},  // not UTF-8
+      {"[1,2]", "not_an_object"},
+      {"\"reset\"", "not_an_object"},
+      {"{}", "missing_field"},
+      {R"({"type":5})", "bad_field"},
+      {R"({"type":"rest"})", "unknown_type"},
+      {R"({"type":"reset"})", "missing_field"},
+      {R"({"type":"reset","seed":-1})", "bad_field"},
+      {R"({"type":"reset","seed":1.5})", "bad_field"},
+      {R"({"type":"reset","seed":"1"})", "bad_field"},
+      {R"({"type":"reset","seed":18446744073709551616})", "bad_field"},
+      {R"({"type":"event"})", "missing_field"},
+      {R"({"type":"event","event":3})", "bad_field"},
+      {R"({"type":"event","event":"find_enemy","offered":"fight_enemy"})", "bad_field"},
+      {R"({"type":"event","event":"find_enemy","offered":[1]})", "bad_field"},
+      {R"({"type":"event","event":"find_enemy","offered":["fight"]})", "bad_offer"},
+      {R"({"type":"decide","offered":["win_fight"]})", "bad_offer"},
+      {R"({"type":"event","event":"find_enemi"})", "unknown_event"},
+      {R"({"type":"event","event":"win_fight"})", "impossible_event"},
+      {R"({"type":"load"})", "missing_field"},
+      {R"({"type":"load","supervisor":"/no/such/file.yaml"})", "load_failed"},
+      {R"({"type":"decide","id":{"nested":[1]}})", "bad_field"},
+  };
+  for (const auto& [line, code] : cases) {
+    const nlohmann::json j = parse(c.handle(line));
+    EXPECT_EQ(j.value("type", ""), "error") << line;
+    EXPECT_EQ(j.value("code", ""), code) << line << " -> " << j.dump();
+    EXPECT_EQ(j["ok"], false);
+    EXPECT_FALSE(j.value("message", "").empty()) << line;
+    // The unchanged state comes with every error.
+    EXPECT_EQ(j["state_name"], "searching|full|ok") << line;
+    EXPECT_TRUE(j["decision"].is_null());
+  }
+  EXPECT_EQ(c.session().stats().counts.errors, cases.size());
+  EXPECT_EQ(parse(c.handle(R"({"type":"rest"})"))["message"],
+            "unknown request type 'rest' (did you mean 'reset'?)");
+  // A final CR (telnet, Windows) is tolerated; unknown members are ignored.
+  const nlohmann::json ok =
+      parse(c.handle("{\"type\":\"event\",\"event\":\"find_enemy\",\"x\":1}\r"));
+  EXPECT_EQ(ok["type"], "state") << ok.dump();
+  EXPECT_EQ(ok["state_name"], "enemy_found|full|ok");
+}
+
+TEST(dcm_tcp, a_robot_connects_and_runs_a_mission) {
+  dcm_server srv(config(decide_mode::sample), {.port = 0});
+  srv.start();
+  ASSERT_NE(srv.port(), 0);
+  tcp_link robot("127.0.0.1", srv.port(), quick());
+  const nlohmann::json hello = parse(robot.greeting());
+  EXPECT_EQ(hello["type"], "hello");
+  EXPECT_EQ(robot.session(), 1u);
+  EXPECT_TRUE(robot.reset(1).ok);
+  EXPECT_EQ(robot.report("start_mission").state_name, "searching|full|ok");
+  const std::vector<std::string> offer{"fight_enemy", "avoid_enemy"};
+  const dcm_reply r = robot.report("find_enemy", offer);
+  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_TRUE(r.decision);
+  EXPECT_TRUE(*r.decision == "fight_enemy" || *r.decision == "avoid_enemy");
+  const dcm_reply bad = robot.report("win_fight");
+  EXPECT_FALSE(bad.ok);
+  EXPECT_EQ(bad.error, "impossible_event");
+  EXPECT_EQ(bad.state_name, "enemy_found|full|ok");
+  EXPECT_EQ(bad.enabled, offer);
+  robot.close();
+  EXPECT_FALSE(robot.connected());
+  EXPECT_THROW(robot.reset(1), dcm_unavailable);
+  srv.stop();
+  srv.stop();  // twice is fine
+}
+
+TEST(dcm_tcp, malformed_lines_never_close_the_connection) {
+  dcm_server srv(config(decide_mode::sample), {.port = 0, .max_line = 4096});
+  srv.start();
+  tcp_link link("127.0.0.1", srv.port(), quick());
+  link.reset(2);
+  for (const std::string line :
+       {std::string("garbage"), std::string(""), std::string("[]"), std::string("{}"),
+        std::string("{\"type\":\"event\",\"event\":\"\xc3\x28\"}"),
+        std::string(R"({"type":"event","event":"nope"})"), std::string(R"({"type":42})")}) {
+    const std::string reply = link.request(line);
+    EXPECT_NE(code_of(reply), "ok") << line;
+    expect_usable(link);
+  }
+  // A line over the limit: one error, the rest of the line discarded, then business as usual.
+  const std::string huge = std::string(R"({"type":"event","event":")") + std::string(100000, 'a');
+  link.send_line(huge + "\"}");
+  const nlohmann::json too_long = parse(link.read_line());
+  EXPECT_EQ(too_long["code"], "line_too_long");
+  EXPECT_EQ(too_long["state_name"], "base|full|ok");
+  expect_usable(link);
+  // Many lines in one write (pipelining) are answered in order.
+  std::string batch;
+  for (int i = 0; i < 200; ++i) batch += fmt::format(R"({{"type":"decide","id":{}}})", i) + "\n";
+  batch.pop_back();
+  link.send_line(batch);
+  for (int i = 0; i < 200; ++i) ASSERT_EQ(parse(link.read_line())["id"], i);
+  // The typed calls still line up after raw traffic.
+  EXPECT_EQ(link.report("start_mission").state_name, "searching|full|ok");
+}
+
+TEST(dcm_tcp, two_robots_have_independent_sessions) {
+  dcm_server srv(config(decide_mode::sample), {.port = 0});
+  srv.start();
+  tcp_link a("127.0.0.1", srv.port(), quick());
+  tcp_link b("127.0.0.1", srv.port(), quick());
+  EXPECT_NE(a.session(), b.session());
+  a.reset(1);
+  b.reset(1);
+  EXPECT_TRUE(a.report("start_mission").ok);
+  EXPECT_EQ(b.decide().state_name, "base|full|ok");
+  EXPECT_TRUE(b.report("start_mission").ok);
+  EXPECT_EQ(a.report("find_enemy").state_name, "enemy_found|full|ok");
+  EXPECT_EQ(b.report("find_blue_unit").state_name, "found_blue|full|ok");
+  EXPECT_EQ(a.decide().state_name, "enemy_found|full|ok");
+  EXPECT_FALSE(b.report("fight_enemy").ok);  // impossible for b, possible for a
+  EXPECT_TRUE(a.report("fight_enemy").ok);
+}
+
+TEST(dcm_tcp, a_robot_that_disconnects_mid_mission_frees_its_session) {
+  dcm_server srv(config(decide_mode::sample), {.port = 0});
+  srv.start();
+  tcp_link watcher("127.0.0.1", srv.port(), quick());
+  auto open_sessions = [&] {
+    return parse(watcher.request(R"({"type":"stats"})"))["server"]["sessions_open"].get<int>();
+  };
+  {
+    tcp_link robot("127.0.0.1", srv.port(), quick());
+    robot.reset(1);
+    robot.report("start_mission");
+    EXPECT_EQ(open_sessions(), 2);
+  }  // dropped without "bye"
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+  int open = 2;
+  while ((open = open_sessions()) != 1 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_EQ(open, 1);
+  EXPECT_EQ(srv.model().stats().sessions_total, 2u);
+}
+
+TEST(dcm_tcp, a_loaded_supervisor_takes_over_at_the_next_reset) {
+  const automaton plant = robot_plant();
+  const fs::path s1_file = scratch("S1-tcp.yaml");
+  write_file_atomically(s1_file, to_yaml(s1_supervisor(plant)));
+  const fs::path bad_file = scratch("bad-tcp.yaml");
+  write_file_atomically(bad_file, "musel: 1\nname: x\nevents:\n  - {name: serch}\nautomata: [\n");
+  dcm_server srv(config(decide_mode::sample), {.port = 0});
+  srv.start();
+  tcp_link robot("127.0.0.1", srv.port(), quick());
+  tcp_link other("127.0.0.1", srv.port(), quick());
+  const nlohmann::json loaded = parse(
+      other.request(nlohmann::json{{"type", "load"}, {"supervisor", s1_file.string()}}.dump()));
+  EXPECT_EQ(loaded["type"], "loaded") << loaded.dump();
+  EXPECT_EQ(loaded["supervisor"], "S1");
+  EXPECT_EQ(loaded["generation"], 2);
+  // The mission under way keeps the open plant.
+  for (const char* e : {"start_mission", "battery_medium", "ignore_anomaly"})
+    ASSERT_TRUE(robot.report(e).ok);
+  EXPECT_EQ(robot.report("find_enemy").enabled,
+            (std::vector<std::string>{"fight_enemy", "avoid_enemy"}));
+  robot.reset(1);
+  for (const char* e : {"start_mission", "battery_medium", "ignore_anomaly"})
+    ASSERT_TRUE(robot.report(e).ok);
+  dcm_reply r = robot.report("find_enemy");
+  EXPECT_EQ(r.enabled, std::vector<std::string>{"avoid_enemy"});
+  EXPECT_EQ(r.decision, "avoid_enemy");
+  EXPECT_TRUE(r.supervisor_state.has_value());
+  EXPECT_EQ(robot.report("fight_enemy").error, "disabled_event");
+  // A bad file: load_failed with the located message, S1 stays.
+  const nlohmann::json failed = parse(
+      other.request(nlohmann::json{{"type", "load"}, {"supervisor", bad_file.string()}}.dump()));
+  EXPECT_EQ(failed["code"], "load_failed");
+  EXPECT_NE(failed["message"].get<std::string>().find(bad_file.string() + ":"), std::string::npos)
+      << failed.dump();
+  const nlohmann::json stats = parse(other.request(R"({"type":"stats"})"));
+  EXPECT_EQ(stats["server"]["supervisor"], "S1");
+  EXPECT_EQ(stats["server"]["generation"], 2);
+  EXPECT_EQ(stats["session"]["newer_supervisor_pending"], true);  // `other` never reset
+  // A server started without loading refuses.
+  dcm_server locked(config(decide_mode::sample), {.port = 0, .allow_load = false});
+  locked.start();
+  tcp_link l("127.0.0.1", locked.port(), quick());
+  EXPECT_EQ(
+      code_of(l.request(nlohmann::json{{"type", "load"}, {"supervisor", s1_file.string()}}.dump())),
+      "load_failed");
+}
+
+TEST(dcm_tcp, the_same_seed_gives_the_same_decisions_in_process_and_over_tcp) {
+  auto d = std::make_shared<dcm>(
+      config(decide_mode::sample, supervisor{s1_supervisor(robot_plant())}, "S1"));
+  dcm_server srv(d, {.port = 0});
+  srv.start();
+  tcp_link remote("127.0.0.1", srv.port(), quick());
+  session_link local(*d);
+  std::mt19937_64 world(3);
+  std::size_t decisions = 0;
+  for (int mission = 0; mission < 20; ++mission) {
+    dcm_reply a = local.reset(100 + mission);
+    dcm_reply b = remote.reset(100 + mission);
+    for (int step = 0; step < 25; ++step) {
+      ASSERT_EQ(a.ok, b.ok);
+      ASSERT_EQ(a.state_name, b.state_name);
+      ASSERT_EQ(a.plant_state, b.plant_state);
+      ASSERT_EQ(a.supervisor_state, b.supervisor_state);
+      ASSERT_EQ(a.enabled, b.enabled);
+      ASSERT_EQ(a.decision, b.decision);
+      decisions += a.decision.has_value();
+      std::vector<std::string> next;
+      if (a.decision) next.push_back(*a.decision);
+      for (const auto& t : d->plant().out(static_cast<state_id>(a.plant_state)))
+        if (!d->plant().events().controllable(t.event))
+          next.push_back(d->plant().events().name(t.event));
+      if (next.empty()) break;
+      const std::string e = next[world() % next.size()];
+      a = local.report(e);
+      b = remote.report(e);
+    }
+  }
+  EXPECT_GT(decisions, 20u);
+}
+
+TEST(dcm_tcp, an_unreachable_or_silent_server_throws_dcm_unavailable) {
+  // Nothing listens on a port just released.
+  std::uint16_t port = 0;
+  {
+    dcm_server srv(config(decide_mode::uniform, {}, {}, false), {.port = 0});
+    srv.start();
+    port = srv.port();
+  }
+  EXPECT_THROW(tcp_link("127.0.0.1", port, quick()), dcm_unavailable);
+  // A listener that never greets: the connect timeout fires.
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  ASSERT_GE(fd, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  ASSERT_EQ(::listen(fd, 4), 0);
+  socklen_t len = sizeof addr;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+  tcp_link_options o;
+  o.connect_timeout = std::chrono::milliseconds(200);
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_THROW(tcp_link("127.0.0.1", ntohs(addr.sin_port), o), dcm_unavailable);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  ::close(fd);
+  // A server that stops under a connected robot.
+  auto srv = std::make_unique<dcm_server>(config(decide_mode::uniform, {}, {}, false),
+                                          dcm_server_options{.port = 0});
+  srv->start();
+  tcp_link robot("127.0.0.1", srv->port(), quick());
+  EXPECT_TRUE(robot.reset(1).ok);
+  srv->stop();
+  EXPECT_THROW(robot.report("start_mission"), dcm_unavailable);
+  EXPECT_FALSE(robot.connected());
+}
+
+TEST(dcm_tcp, a_busy_port_and_a_full_server_are_reported) {
+  dcm_server a(config(decide_mode::uniform, {}, {}, false), {.port = 0, .max_sessions = 1});
+  a.start();
+  dcm_server b(config(decide_mode::uniform, {}, {}, false), {.port = a.port()});
+  try {
+    b.start();
+    ADD_FAILURE() << "two servers on one port";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(fmt::format("cannot listen on 127.0.0.1:{}", a.port())),
+              std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("in use"), std::string::npos) << e.what();
+  }
+  tcp_link first("127.0.0.1", a.port(), quick());
+  try {
+    tcp_link second("127.0.0.1", a.port(), quick());
+    ADD_FAILURE() << "a second session beyond max_sessions";
+  } catch (const dcm_unavailable& e) {
+    EXPECT_NE(std::string(e.what()).find("limit"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(first.reset(1).ok);
+}
+
+TEST(dcm_tcp, stop_after_sessions_ends_the_server_by_itself) {
+  std::vector<std::string> log;
+  std::mutex m;
+  dcm_server srv(config(decide_mode::uniform, {}, {}, false),
+                 {.port = 0, .stop_after_sessions = 2, .log = [&](std::string_view line) {
+                    std::lock_guard lock(m);
+                    log.emplace_back(line);
+                  }});
+  srv.start();
+  for (int i = 0; i < 2; ++i) {
+    tcp_link robot("127.0.0.1", srv.port(), quick());
+    robot.reset(i);
+    robot.close();
+  }
+  EXPECT_TRUE(srv.wait_for(std::chrono::seconds(3)));
+  std::lock_guard lock(m);
+  ASSERT_GE(log.size(), 4u);
+  EXPECT_EQ(log[0].rfind("session 1 opened (127.0.0.1:", 0), 0u) << log[0];
+  EXPECT_NE(std::find_if(log.begin(), log.end(),
+                         [](const std::string& l) { return l.starts_with("session 2 closed"); }),
+            log.end());
+}
+
+TEST(dcm_tcp, loopback_round_trips_take_microseconds) {
+  dcm_server srv(config(decide_mode::sample), {.port = 0});
+  srv.start();
+  tcp_link robot("127.0.0.1", srv.port(), quick());
+  robot.reset(1);
+  robot.report("start_mission");
+  const int n = 10000;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < n / 2; ++i) {
+    ASSERT_TRUE(robot.report("find_enemy").ok);
+    ASSERT_TRUE(robot.report("avoid_enemy").ok);
+  }
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double micros = seconds / n * 1e6;
+  RecordProperty("round_trip_us", std::to_string(micros));
+  std::printf("[ measured ] %d event round trips over loopback: %.3f s, %.1f us each\n", n, seconds,
+              micros);
+  // Nagle with delayed ACKs would make this ~40 ms; a loaded two-core machine stays far below.
+  EXPECT_LT(micros, 2000.0);
+}
+
+TEST(dcm_cli, musel_serve_listens_answers_and_exits_after_its_sessions) {
+  const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
+  if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
+  int out[2];
+  ASSERT_EQ(::pipe(out), 0);
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    ::dup2(out[1], STDOUT_FILENO);
+    ::close(out[0]);
+    ::close(out[1]);
+    const std::string model = dir + "plant.yaml";
+    const std::string costs = dir + "costs.csv";
+    ::execl(musel.c_str(), "musel", "serve", "--model", model.c_str(), "--costs", costs.c_str(),
+            "--port", "0", "--sessions", "1", "--quiet", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::close(out[1]);
+  // The first line gives the port; read it with a bounded wait.
+  std::string first;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (first.find('\n') == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+    pollfd p{out[0], POLLIN, 0};
+    if (::poll(&p, 1, 100) <= 0) continue;
+    char c[256];
+    const ssize_t k = ::read(out[0], c, sizeof c);
+    if (k <= 0) break;
+    first.append(c, static_cast<std::size_t>(k));
+  }
+  ::close(out[0]);
+  const std::string prefix = "musel serve: listening on 127.0.0.1:";
+  ASSERT_EQ(first.rfind(prefix, 0), 0u) << first;
+  const int port = std::stoi(first.substr(prefix.size()));
+  EXPECT_NE(first.find("(model robot, supervisor none, decide sample)"), std::string::npos)
+      << first;
+  {
+    tcp_link robot("127.0.0.1", static_cast<std::uint16_t>(port), quick());
+    EXPECT_TRUE(robot.reset(1).ok);
+    EXPECT_EQ(robot.report("start_mission").state_name, "searching|full|ok");
+    robot.close();
+  }
+  int status = 0;
+  pid_t done = 0;
+  const auto exit_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while ((done = ::waitpid(pid, &status, WNOHANG)) == 0 &&
+         std::chrono::steady_clock::now() < exit_deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  if (done == 0) {
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, &status, 0);
+    FAIL() << "musel serve did not exit after its session";
+  }
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+}
+
+TEST(dcm_cli, musel_serve_stops_cleanly_on_sigterm) {
+  const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
+  if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
+  int out[2];
+  ASSERT_EQ(::pipe(out), 0);
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    ::dup2(out[1], STDOUT_FILENO);
+    ::close(out[0]);
+    ::close(out[1]);
+    const std::string model = dir + "plant.yaml";
+    ::execl(musel.c_str(), "musel", "serve", "--model", model.c_str(), "--decide", "uniform",
+            "--json", "--quiet", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::close(out[1]);
+  std::string first;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (first.find('\n') == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+    pollfd p{out[0], POLLIN, 0};
+    if (::poll(&p, 1, 100) <= 0) continue;
+    char c[256];
+    const ssize_t k = ::read(out[0], c, sizeof c);
+    if (k <= 0) break;
+    first.append(c, static_cast<std::size_t>(k));
+  }
+  ::close(out[0]);
+  nlohmann::json j = nlohmann::json::parse(first, nullptr, false);
+  if (j.is_discarded()) {
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, nullptr, 0);
+    FAIL() << "not one JSON line: " << first;
+  }
+  EXPECT_EQ(j["host"], "127.0.0.1");
+  EXPECT_EQ(j["decide"], "uniform");
+  tcp_link robot("127.0.0.1", j["port"].get<std::uint16_t>(), quick());
+  EXPECT_TRUE(robot.reset(1).ok);
+  ::kill(pid, SIGTERM);
+  int status = 0;
+  pid_t done = 0;
+  const auto exit_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while ((done = ::waitpid(pid, &status, WNOHANG)) == 0 &&
+         std::chrono::steady_clock::now() < exit_deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  if (done == 0) {
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, &status, 0);
+    FAIL() << "musel serve ignored SIGTERM";
+  }
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+  EXPECT_THROW(robot.report("start_mission"), dcm_unavailable);
 }

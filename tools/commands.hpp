@@ -16,5 +16,6 @@ void register_identify(CLI::App& app);
 void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_paper(CLI::App& app);
+void register_serve(CLI::App& app);
 
 }  // namespace musel::cli

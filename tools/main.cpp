@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   register_simulate(app);
   register_evaluate(app);
   register_paper(app);
+  register_serve(app);
 
   // CLI11 reports an unknown command as "a subcommand is required": say what is wrong.
   if (argc > 1 && argv[1][0] != '-') {

@@ -1,0 +1,67 @@
+#pragma once
+/// The robot's end of the DCM over TCP: a dcm_link speaking the JSON lines of
+/// docs/protocol.md, with timeouts, and a raw-line interface for tests and tools.
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include "musel/dcm/link.hpp"
+
+namespace musel {
+
+struct tcp_link_options {
+  /// How long connecting and reading the greeting may take.
+  std::chrono::milliseconds connect_timeout{5000};
+  /// How long a request may wait for its reply.
+  std::chrono::milliseconds timeout{10000};
+  /// The longest line accepted from the server (the greeting lists every event).
+  std::size_t max_line = 16u << 20;
+};
+
+/// A session with a DCM server over TCP (TCP_NODELAY, blocking requests with timeouts). Every
+/// failure to reach the server (refused, closed, timed out, or a reply that is not one)
+/// throws dcm_unavailable, after which the link stays closed until reconnect().
+///
+///     tcp_link robot("127.0.0.1", port);
+///     robot.reset(1);
+///     dcm_reply r = robot.report("find_enemy", offered);
+class tcp_link final : public dcm_link {
+ public:
+  /// Connects and reads the greeting. Throws dcm_unavailable.
+  tcp_link(std::string host, std::uint16_t port, tcp_link_options options = {});
+  ~tcp_link() override;
+  tcp_link(const tcp_link&) = delete;
+  tcp_link& operator=(const tcp_link&) = delete;
+
+  dcm_reply reset(std::uint64_t seed) override;
+  dcm_reply report(std::string_view event, std::span<const std::string> offered = {}) override;
+  dcm_reply decide(std::span<const std::string> offered = {}) override;
+
+  /// The server's hello line of this connection, and the session number in it.
+  const std::string& greeting() const noexcept;
+  std::uint64_t session() const noexcept;
+
+  /// Sends one line (a newline is appended; `line` must not contain one).
+  void send_line(std::string_view line);
+  /// The next line from the server (without its newline), waiting at most the timeout.
+  std::string read_line();
+  /// send_line, then read_line.
+  std::string request(std::string_view line);
+
+  /// Says "bye" (waiting briefly for the answer) and closes; the link is then closed.
+  void close();
+  /// A new connection to the same server: a new session, at the initial state.
+  void reconnect();
+  bool connected() const noexcept;
+
+ private:
+  dcm_reply call(std::string line);
+  struct impl;
+  std::unique_ptr<impl> impl_;
+};
+
+}  // namespace musel

@@ -1,0 +1,51 @@
+#pragma once
+/// The DCM's wire protocol without the wire: one connection's JSON lines in, JSON lines out
+/// (docs/protocol.md). The TCP server frames lines and hands them here; tests can drive a
+/// connection directly.
+#include <cstddef>
+#include <string>
+#include <string_view>
+
+#include "musel/dcm/session.hpp"
+
+namespace musel {
+
+/// The protocol version in every greeting.
+inline constexpr int dcm_protocol_version = 1;
+/// The default longest line (bytes before the newline) a server accepts.
+inline constexpr std::size_t dcm_max_line = 64 * 1024;
+
+/// One connection: its session and the translation of requests and replies. A malformed or
+/// refused request gets an error reply and changes nothing; the connection stays usable.
+///
+///     dcm_connection c(d);
+///     send(c.greeting());
+///     send(c.handle(R"({"type":"reset","seed":1})"));
+class dcm_connection {
+ public:
+  /// Opens a session on `d` (which must outlive the connection). `allow_load`: whether
+  /// "load" requests may replace the DCM's supervisor; `max_line` is announced in the greeting.
+  explicit dcm_connection(dcm& d, bool allow_load = true, std::size_t max_line = dcm_max_line);
+
+  /// The hello line (without the newline).
+  std::string greeting() const;
+  /// The reply to one request line (without its newline; a final '\r' is ignored). Never
+  /// throws for bad input.
+  std::string handle(std::string_view line);
+  /// The error reply for a line longer than the limit (counted as an error).
+  std::string line_too_long(std::size_t limit);
+  /// True once a "bye" has been answered: the server closes after sending the reply.
+  bool closing() const noexcept { return closing_; }
+
+  dcm_session& session() noexcept { return session_; }
+  const dcm_session& session() const noexcept { return session_; }
+
+ private:
+  dcm& dcm_;
+  dcm_session session_;
+  bool allow_load_;
+  std::size_t max_line_;
+  bool closing_ = false;
+};
+
+}  // namespace musel

@@ -1,0 +1,253 @@
+// tcp_link: blocking request/reply over Asio with deadlines. Each operation runs the link's
+// own io_context until it completes or the deadline passes; on a timeout the socket is closed
+// and the aborted handler is run before returning, so no handler outlives its operation.
+#include "musel/dcm/client.hpp"
+
+#include <fmt/format.h>
+
+#include <asio.hpp>
+#include <nlohmann/json.hpp>
+#include <optional>
+
+namespace musel {
+
+namespace {
+using asio::ip::tcp;
+using json = nlohmann::json;
+
+std::optional<std::uint64_t> unsigned_of(const json& j, const char* key) {
+  auto it = j.find(key);
+  if (it == j.end() || !it->is_number_unsigned()) return std::nullopt;
+  return it->get<std::uint64_t>();
+}
+
+std::string string_of(const json& j, const char* key) {
+  auto it = j.find(key);
+  return it != j.end() && it->is_string() ? it->get<std::string>() : std::string();
+}
+}  // namespace
+
+struct tcp_link::impl {
+  std::string host;
+  std::uint16_t port;
+  tcp_link_options o;
+  asio::io_context io;
+  tcp::socket socket{io};
+  std::string buffer;  // bytes read past the last line
+  std::string greeting;
+  std::uint64_t session = 0;
+  std::uint64_t next_id = 1;
+  bool open = false;
+
+  [[noreturn]] void fail(const std::string& what) {
+    drop();
+    throw dcm_unavailable(fmt::format("DCM at {}:{}: {}", host, port, what));
+  }
+
+  void drop() {
+    std::error_code ec;
+    socket.shutdown(tcp::socket::shutdown_both, ec);
+    socket.close(ec);
+    open = false;
+    buffer.clear();
+  }
+
+  // Runs the io_context until `done` or the timeout; on a timeout closes the socket and lets
+  // the aborted handler run.
+  void run(const bool& done, std::chrono::milliseconds timeout, const char* what) {
+    io.restart();
+    io.run_for(timeout);
+    if (!done) {
+      std::error_code ec;
+      socket.close(ec);
+      io.restart();
+      io.run();
+      fail(fmt::format("no answer within {} ms ({})", timeout.count(), what));
+    }
+  }
+
+  void connect() {
+    drop();
+    tcp::resolver resolver(io);
+    std::error_code ec;
+    auto endpoints = resolver.resolve(host, std::to_string(port), ec);
+    if (ec) fail(fmt::format("cannot resolve '{}': {}", host, ec.message()));
+    bool done = false;
+    std::error_code result;
+    socket = tcp::socket(io);
+    asio::async_connect(socket, endpoints, [&](std::error_code e, const tcp::endpoint&) {
+      result = e;
+      done = true;
+    });
+    run(done, o.connect_timeout, "connecting");
+    if (result) fail(fmt::format("cannot connect: {}", result.message()));
+    socket.set_option(tcp::no_delay(true), ec);
+    open = true;
+    greeting = read_line(o.connect_timeout);
+    json hello = json::parse(greeting, nullptr, false);
+    if (hello.is_discarded() || !hello.is_object())
+      fail("the server did not greet with a hello line (not a DCM?)");
+    if (string_of(hello, "type") == "error")
+      fail(fmt::format("refused: {}", string_of(hello, "message")));
+    if (string_of(hello, "type") != "hello")
+      fail("the server did not greet with a hello line (not a DCM?)");
+    session = unsigned_of(hello, "session").value_or(0);
+    next_id = 1;
+  }
+
+  void send(std::string_view line) {
+    if (!open) fail("the link is closed");
+    std::string data;
+    data.reserve(line.size() + 1);
+    data.append(line);
+    data.push_back('\n');
+    bool done = false;
+    std::error_code result;
+    asio::async_write(socket, asio::buffer(data), [&](std::error_code e, std::size_t) {
+      result = e;
+      done = true;
+    });
+    run(done, o.timeout, "sending");
+    if (result) fail(fmt::format("cannot send: {}", result.message()));
+  }
+
+  std::string read_line(std::chrono::milliseconds timeout) {
+    if (!open) fail("the link is closed");
+    bool done = false;
+    std::error_code result;
+    std::size_t n = 0;
+    asio::async_read_until(socket, asio::dynamic_buffer(buffer, o.max_line), '\n',
+                           [&](std::error_code e, std::size_t k) {
+                             result = e;
+                             n = k;
+                             done = true;
+                           });
+    run(done, timeout, "reading");
+    if (result == asio::error::eof) fail("the server closed the connection");
+    if (result == asio::error::not_found)
+      fail(fmt::format("a line from the server exceeds {} bytes", o.max_line));
+    if (result) fail(fmt::format("cannot read: {}", result.message()));
+    std::string line = buffer.substr(0, n - 1);
+    buffer.erase(0, n);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    return line;
+  }
+};
+
+tcp_link::tcp_link(std::string host, std::uint16_t port, tcp_link_options options)
+    : impl_(std::make_unique<impl>()) {
+  impl_->host = std::move(host);
+  impl_->port = port;
+  impl_->o = options;
+  impl_->connect();
+}
+
+tcp_link::~tcp_link() {
+  impl_->drop();
+}
+
+const std::string& tcp_link::greeting() const noexcept {
+  return impl_->greeting;
+}
+
+std::uint64_t tcp_link::session() const noexcept {
+  return impl_->session;
+}
+
+bool tcp_link::connected() const noexcept {
+  return impl_->open;
+}
+
+void tcp_link::send_line(std::string_view line) {
+  impl_->send(line);
+}
+
+std::string tcp_link::read_line() {
+  return impl_->read_line(impl_->o.timeout);
+}
+
+std::string tcp_link::request(std::string_view line) {
+  impl_->send(line);
+  return impl_->read_line(impl_->o.timeout);
+}
+
+void tcp_link::close() {
+  if (!impl_->open) return;
+  try {
+    impl_->send(R"({"type":"bye"})");
+    impl_->read_line(std::chrono::milliseconds(1000));
+  } catch (const dcm_unavailable&) {
+    // Already gone: nothing to say goodbye to.
+  }
+  impl_->drop();
+}
+
+void tcp_link::reconnect() {
+  impl_->connect();
+}
+
+dcm_reply tcp_link::call(std::string line) {
+  impl& s = *impl_;
+  const std::uint64_t id = s.next_id++;
+  // The request's id makes replies to earlier raw lines (send_line without read_line)
+  // recognisable: they are skipped.
+  line.insert(line.size() - 1, fmt::format(R"(,"id":{})", id));
+  s.send(line);
+  const auto deadline = std::chrono::steady_clock::now() + s.o.timeout;
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) s.fail("no reply within the timeout");
+    const std::string text = s.read_line(left);
+    const json j = json::parse(text, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) s.fail("the server sent a line that is not JSON");
+    if (unsigned_of(j, "id") != id) continue;
+    const std::string type = string_of(j, "type");
+    if (type != "state" && type != "error")
+      s.fail(fmt::format("unexpected reply of type '{}'", type));
+    dcm_reply r;
+    r.ok = type == "state";
+    r.error = string_of(j, "code");
+    r.message = string_of(j, "message");
+    r.plant_state = unsigned_of(j, "state").value_or(0);
+    r.state_name = string_of(j, "state_name");
+    if (auto q = unsigned_of(j, "supervisor_state")) r.supervisor_state = *q;
+    if (auto it = j.find("enabled"); it != j.end() && it->is_array())
+      for (const auto& e : *it)
+        if (e.is_string()) r.enabled.push_back(e.get<std::string>());
+    if (auto it = j.find("decision"); it != j.end() && it->is_string())
+      r.decision = it->get<std::string>();
+    return r;
+  }
+}
+
+namespace {
+json offer_json(std::span<const std::string> offered) {
+  json a = json::array();
+  for (const auto& o : offered) a.push_back(o);
+  return a;
+}
+
+// Names come from the robot's own code, but dump() would throw on invalid UTF-8: replace.
+std::string dump(const json& j) {
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+}  // namespace
+
+dcm_reply tcp_link::reset(std::uint64_t seed) {
+  return call(dump(json{{"type", "reset"}, {"seed", seed}}));
+}
+
+dcm_reply tcp_link::report(std::string_view event, std::span<const std::string> offered) {
+  json j{{"type", "event"}, {"event", std::string(event)}};
+  if (!offered.empty()) j["offered"] = offer_json(offered);
+  return call(dump(j));
+}
+
+dcm_reply tcp_link::decide(std::span<const std::string> offered) {
+  json j{{"type", "decide"}};
+  if (!offered.empty()) j["offered"] = offer_json(offered);
+  return call(dump(j));
+}
+
+}  // namespace musel

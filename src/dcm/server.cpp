@@ -1,0 +1,353 @@
+// The DCM's TCP server: standalone Asio, one I/O thread, line framing with a bounded line
+// and bounded unsent output per connection; the protocol itself is dcm_connection's.
+#include "musel/dcm/server.hpp"
+
+#include <fmt/format.h>
+
+#include <asio.hpp>
+#include <condition_variable>
+#include <cstring>
+#include <mutex>
+#include <optional>
+#include <stdexcept>
+#include <thread>
+#include <unordered_map>
+
+namespace musel {
+
+namespace {
+using asio::ip::tcp;
+
+std::string endpoint_text(const tcp::endpoint& e) {
+  const auto a = e.address();
+  return a.is_v6() ? fmt::format("[{}]:{}", a.to_string(), e.port())
+                   : fmt::format("{}:{}", a.to_string(), e.port());
+}
+}  // namespace
+
+struct dcm_server::impl {
+  struct connection;
+
+  impl(std::shared_ptr<dcm> model, dcm_server_options options)
+      : d(std::move(model)), o(std::move(options)) {
+    if (o.max_line == 0) throw std::invalid_argument("dcm_server: max_line must be positive");
+  }
+
+  std::shared_ptr<dcm> d;
+  dcm_server_options o;
+  asio::io_context io;
+  tcp::acceptor acceptor{io};
+  asio::steady_timer retry{io};
+  std::thread thread;
+  std::uint16_t port = 0;
+
+  // I/O thread only.
+  std::unordered_map<connection*, std::shared_ptr<connection>> open;
+  std::size_t ended = 0;
+  bool shutting_down = false;
+
+  std::mutex m;  // guards started, stopped
+  std::condition_variable cv;
+  bool started = false;
+  bool stopped = false;
+  std::mutex stop_mutex;  // serialises stop()
+
+  void log(const std::string& line) {
+    if (o.log) o.log(line);
+  }
+  void accept();
+  void reject(tcp::socket socket);
+  void closed(connection* c);
+  void shutdown();
+};
+
+// One client: its session (inside dcm_connection), the partial line and the unsent output.
+struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
+  connection(impl& s, tcp::socket sock) : srv(s), socket(std::move(sock)) {
+    std::error_code ec;
+    const auto peer = socket.remote_endpoint(ec);
+    remote = ec ? std::string("?") : endpoint_text(peer);
+    proto.emplace(*srv.d, srv.o.allow_load, srv.o.max_line);
+  }
+
+  impl& srv;
+  tcp::socket socket;
+  std::optional<dcm_connection> proto;  // reset on close: the session ends at once
+  std::string remote;
+  std::array<char, 16 * 1024> buffer{};
+  std::string line;
+  bool discarding = false;  // inside a line that was too long
+  std::string pending;      // replies not yet handed to the socket
+  std::string sending;      // the write in flight
+  bool reading = false;
+  bool writing = false;
+  bool finished = false;  // answered "bye": no more reading, close once written
+  bool closed = false;
+
+  void start() {
+    std::error_code ec;
+    socket.set_option(tcp::no_delay(true), ec);  // replies are tiny: no Nagle stalls
+    srv.log(fmt::format("session {} opened ({})", proto->session().id(), remote));
+    queue(proto->greeting());
+    read();
+  }
+
+  void read() {
+    if (reading || finished || closed) return;
+    if (pending.size() + sending.size() > srv.o.max_pending_output) return;  // resumed by write
+    reading = true;
+    socket.async_read_some(asio::buffer(buffer),
+                           [self = shared_from_this()](std::error_code ec, std::size_t n) {
+                             self->reading = false;
+                             if (self->closed) return;
+                             if (ec) {
+                               self->close();
+                               return;
+                             }
+                             self->consume(self->buffer.data(), n);
+                             self->read();
+                           });
+  }
+
+  void consume(const char* p, std::size_t n) {
+    const std::size_t limit = srv.o.max_line;
+    while (n > 0 && !finished) {
+      const char* nl = static_cast<const char*>(std::memchr(p, '\n', n));
+      const std::size_t chunk = nl ? static_cast<std::size_t>(nl - p) : n;
+      if (discarding) {
+        if (nl) discarding = false;
+      } else if (line.size() + chunk > limit) {
+        queue(proto->line_too_long(limit));
+        line.clear();
+        discarding = nl == nullptr;
+      } else {
+        line.append(p, chunk);
+        if (nl) {
+          queue(proto->handle(line));
+          line.clear();
+          if (proto->closing()) finished = true;
+        }
+      }
+      if (!nl) break;
+      p = nl + 1;
+      n -= chunk + 1;
+    }
+  }
+
+  void queue(const std::string& reply) {
+    pending += reply;
+    pending += '\n';
+    write();
+  }
+
+  void write() {
+    if (writing || closed) return;
+    if (pending.empty()) {
+      if (finished) close();
+      return;
+    }
+    sending.swap(pending);
+    pending.clear();
+    writing = true;
+    asio::async_write(socket, asio::buffer(sending),
+                      [self = shared_from_this()](std::error_code ec, std::size_t) {
+                        self->writing = false;
+                        if (self->closed) return;
+                        if (ec) {
+                          self->close();
+                          return;
+                        }
+                        self->sending.clear();
+                        self->write();
+                        self->read();
+                      });
+  }
+
+  void close() {
+    if (closed) return;
+    closed = true;
+    std::error_code ec;
+    socket.shutdown(tcp::socket::shutdown_both, ec);
+    socket.close(ec);
+    const dcm_session_stats s = proto->session().stats();
+    proto.reset();
+    srv.log(fmt::format("session {} closed ({}): {} events, {} decisions, {} errors", s.session,
+                        remote, s.counts.events, s.counts.decisions, s.counts.errors));
+    srv.closed(this);  // may destroy *this once the handlers in flight have run
+  }
+};
+
+void dcm_server::impl::accept() {
+  acceptor.async_accept([this](std::error_code ec, tcp::socket socket) {
+    if (ec == asio::error::operation_aborted || !acceptor.is_open()) return;
+    if (ec) {
+      // Out of descriptors, say: wait a little instead of spinning on the failure.
+      log(fmt::format("accept failed: {}", ec.message()));
+      retry.expires_after(std::chrono::milliseconds(100));
+      retry.async_wait([this](std::error_code e) {
+        if (!e && acceptor.is_open()) accept();
+      });
+      return;
+    }
+    if (open.size() >= o.max_sessions) {
+      reject(std::move(socket));
+    } else {
+      try {
+        auto c = std::make_shared<connection>(*this, std::move(socket));
+        open.emplace(c.get(), c);
+        c->start();
+      } catch (const std::exception& e) {
+        log(fmt::format("could not open a session: {}", e.what()));
+      }
+    }
+    accept();
+  });
+}
+
+void dcm_server::impl::reject(tcp::socket socket) {
+  auto s = std::make_shared<tcp::socket>(std::move(socket));
+  auto text = std::make_shared<std::string>(
+      fmt::format(R"({{"type":"error","ok":false,"code":"server_full","message":"the server )"
+                  R"(has {} sessions, its limit"}})"
+                  "\n",
+                  open.size()));
+  log(fmt::format("refused a connection: {} sessions open", open.size()));
+  asio::async_write(*s, asio::buffer(*text), [s, text](std::error_code, std::size_t) {
+    std::error_code ec;
+    s->shutdown(tcp::socket::shutdown_both, ec);
+    s->close(ec);
+  });
+}
+
+void dcm_server::impl::closed(connection* c) {
+  auto it = open.find(c);
+  if (it == open.end()) return;
+  // Keep the connection alive until this call returns: the caller is one of its methods.
+  std::shared_ptr<connection> keep = std::move(it->second);
+  open.erase(it);
+  ++ended;
+  if (o.stop_after_sessions != 0 && ended >= o.stop_after_sessions && !shutting_down) {
+    log(fmt::format("{} sessions ended: stopping", ended));
+    asio::post(io, [this] { shutdown(); });
+  }
+  asio::post(io, [keep] {});  // released after the handlers queued before it
+}
+
+void dcm_server::impl::shutdown() {
+  shutting_down = true;
+  std::error_code ec;
+  acceptor.close(ec);
+  retry.cancel();
+  std::vector<std::shared_ptr<connection>> all;
+  for (auto& [p, c] : open) all.push_back(c);
+  for (auto& c : all) c->close();
+}
+
+dcm_server::dcm_server(dcm_server_config config, dcm_server_options options)
+    : dcm_server(std::make_shared<dcm>(std::move(config)), std::move(options)) {}
+
+dcm_server::dcm_server(std::shared_ptr<dcm> d, dcm_server_options options) {
+  if (!d) throw std::invalid_argument("dcm_server: no dcm");
+  impl_ = std::make_unique<impl>(std::move(d), std::move(options));
+}
+
+dcm_server::~dcm_server() {
+  stop();
+}
+
+void dcm_server::start() {
+  impl& s = *impl_;
+  {
+    std::lock_guard lock(s.m);
+    if (s.started) throw std::logic_error("dcm_server::start called twice");
+  }
+  const std::string where = s.o.host.find(':') != std::string::npos
+                                ? fmt::format("[{}]:{}", s.o.host, s.o.port)
+                                : fmt::format("{}:{}", s.o.host, s.o.port);
+  std::error_code ec;
+  tcp::endpoint endpoint;
+  const asio::ip::address address = asio::ip::make_address(s.o.host, ec);
+  if (!ec) {
+    endpoint = tcp::endpoint(address, s.o.port);
+  } else {
+    tcp::resolver resolver(s.io);
+    auto results = resolver.resolve(s.o.host, std::to_string(s.o.port),
+                                    tcp::resolver::passive | tcp::resolver::numeric_service, ec);
+    if (ec || results.empty())
+      throw std::runtime_error(fmt::format("cannot listen on {}: cannot resolve '{}': {}", where,
+                                           s.o.host, ec ? ec.message() : "no address"));
+    endpoint = results.begin()->endpoint();
+  }
+  auto fail = [&](std::error_code e) {
+    std::error_code ignored;
+    s.acceptor.close(ignored);
+    throw std::runtime_error(fmt::format("cannot listen on {}: {}", where, e.message()));
+  };
+  s.acceptor.open(endpoint.protocol(), ec);
+  if (ec) fail(ec);
+  // Lets a restarted server bind while old connections linger in TIME_WAIT; it does not let
+  // two servers listen on one port.
+  s.acceptor.set_option(tcp::acceptor::reuse_address(true), ec);
+  if (ec) fail(ec);
+  s.acceptor.bind(endpoint, ec);
+  if (ec) fail(ec);
+  s.acceptor.listen(asio::socket_base::max_listen_connections, ec);
+  if (ec) fail(ec);
+  s.port = s.acceptor.local_endpoint(ec).port();
+  s.accept();
+  {
+    std::lock_guard lock(s.m);
+    s.started = true;
+  }
+  s.thread = std::thread([&s] {
+    for (;;) {
+      try {
+        s.io.run();
+        break;
+      } catch (const std::exception& e) {
+        // A throwing log callback, or out of memory: keep serving the other sessions.
+        try {
+          if (s.o.log) s.o.log(std::string("error: ") + e.what());
+        } catch (...) {
+        }
+      }
+    }
+    std::lock_guard lock(s.m);
+    s.stopped = true;
+    s.cv.notify_all();
+  });
+}
+
+void dcm_server::stop() {
+  impl& s = *impl_;
+  std::lock_guard stop_lock(s.stop_mutex);
+  if (!s.thread.joinable()) return;
+  asio::post(s.io, [&s] { s.shutdown(); });
+  s.thread.join();
+}
+
+void dcm_server::wait() {
+  impl& s = *impl_;
+  std::unique_lock lock(s.m);
+  s.cv.wait(lock, [&] { return !s.started || s.stopped; });
+}
+
+bool dcm_server::wait_for(std::chrono::milliseconds timeout) {
+  impl& s = *impl_;
+  std::unique_lock lock(s.m);
+  return s.cv.wait_for(lock, timeout, [&] { return !s.started || s.stopped; });
+}
+
+std::uint16_t dcm_server::port() const noexcept {
+  return impl_->port;
+}
+
+const std::string& dcm_server::host() const noexcept {
+  return impl_->o.host;
+}
+
+dcm& dcm_server::model() noexcept {
+  return *impl_->d;
+}
+
+}  // namespace musel

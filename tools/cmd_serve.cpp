@@ -1,0 +1,137 @@
+// musel serve: the DES control module (DCM) as a TCP server speaking docs/protocol.md.
+#include <fmt/format.h>
+#include <pthread.h>
+#include <signal.h>
+
+#include <ctime>
+#include <iostream>
+
+#include "commands.hpp"
+#include "common.hpp"
+#include "musel/dcm/server.hpp"
+#include "musel/error.hpp"
+#include "musel/synth/supervisor.hpp"
+
+namespace musel::cli {
+
+namespace {
+struct serve_args {
+  std::filesystem::path model;
+  std::optional<std::filesystem::path> costs;
+  std::optional<std::filesystem::path> supervisor_file;
+  std::string decide = "sample";
+  std::string convention = "redistribute";
+  std::string host = "127.0.0.1";
+  unsigned port = 0;
+  std::size_t sessions = 0;
+  std::size_t max_sessions = 256;
+  bool no_load = false;
+  common_options common;
+};
+
+void run_serve(const serve_args& a) {
+  // SIGINT and SIGTERM are taken by sigtimedwait below. Blocked before any thread exists
+  // (the server's, OpenMP's in the measure of --decide best), so none of them is killed by one.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  dcm_server_config config;
+  config.decide = parse_decide_mode(a.decide);
+  config.conv = parse_convention(a.convention);
+  config.plant = load_plant(a.model, a.costs);
+  if (a.supervisor_file) {
+    supervisor s = [&] {
+      try {
+        return read_supervisor(config.plant, *a.supervisor_file);
+      } catch (const model_error& e) {
+        // Say which file does not fit: "policy: no state 'x'" alone does not.
+        throw model_error(fmt::format("{}: {}", a.supervisor_file->string(), e.what()));
+      }
+    }();
+    config.supervisor_name = a.supervisor_file->stem().string();
+    if (const auto* m = std::get_if<automaton>(&s); m && !m->name().empty())
+      config.supervisor_name = m->name();
+    config.initial_supervisor = std::move(s);
+  }
+  if (config.plant.name().empty()) config.model_name = a.model.stem().string();
+
+  dcm_server_options o;
+  o.host = a.host;
+  o.port = static_cast<std::uint16_t>(a.port);
+  o.stop_after_sessions = a.sessions;
+  o.max_sessions = a.max_sessions;
+  o.allow_load = !a.no_load;
+  if (!a.common.quiet)
+    o.log = [](std::string_view line) { std::cerr << "musel serve: " << line << '\n'; };
+
+  std::string supervisor_name = config.supervisor_name;
+  dcm_server server(std::move(config), std::move(o));
+  server.start();
+  const std::string name = supervisor_name.empty() ? "none" : supervisor_name;
+  if (a.common.json) {
+    nlohmann::json j{{"host", server.host()},
+                     {"port", server.port()},
+                     {"model", server.model().model_name()},
+                     {"supervisor", supervisor_name.empty() ? nlohmann::json(nullptr)
+                                                            : nlohmann::json(supervisor_name)},
+                     {"decide", to_string(server.model().decide())},
+                     {"convention", to_string(server.model().conv())}};
+    std::cout << j.dump() << std::endl;  // one line, flushed: scripts read the port from it
+  } else {
+    std::cout << fmt::format("musel serve: listening on {}:{} (model {}, supervisor {}, decide {})",
+                             server.host(), server.port(), server.model().model_name(), name,
+                             to_string(server.model().decide()))
+              << std::endl;
+  }
+
+  const timespec tick{0, 100'000'000};
+  for (;;) {
+    siginfo_t info;
+    const int sig = sigtimedwait(&signals, &info, &tick);
+    if (sig == SIGINT || sig == SIGTERM) {
+      if (!a.common.quiet)
+        std::cerr << "musel serve: " << (sig == SIGINT ? "SIGINT" : "SIGTERM") << ": stopping\n";
+      server.stop();
+      break;
+    }
+    if (server.wait_for(std::chrono::milliseconds(0))) break;  // --sessions reached
+  }
+  server.stop();
+}
+}  // namespace
+
+void register_serve(CLI::App& app) {
+  auto a = std::make_shared<serve_args>();
+  CLI::App* cmd = app.add_subcommand(
+      "serve", "Run the DES control module: a supervisor served over TCP (docs/protocol.md)");
+  cmd->add_option("--model", a->model, "Plant model (YAML/JSON/.gen)")->required();
+  cmd->add_option("--costs", a->costs, "Event costs CSV (needed by --decide sample and best)");
+  cmd->add_option("--supervisor", a->supervisor_file,
+                  "Policy JSON (musel synthesize) or supervisor model; default: the open plant");
+  cmd->add_option("--decide", a->decide, "How commands are chosen: sample, uniform or best")
+      ->check(CLI::IsMember({"sample", "uniform", "best"}))
+      ->capture_default_str();
+  cmd->add_option("--convention", a->convention,
+                  "Closed-loop costs for --decide best: redistribute or selfloop")
+      ->check(CLI::IsMember({"redistribute", "selfloop"}))
+      ->capture_default_str();
+  cmd->add_option("--host", a->host,
+                  "Address to listen on (loopback by default: the protocol has no "
+                  "authentication)")
+      ->capture_default_str();
+  cmd->add_option("--port", a->port, "TCP port; 0 picks a free one (printed)")
+      ->check(CLI::Range(0u, 65535u))
+      ->capture_default_str();
+  cmd->add_option("--sessions", a->sessions, "Exit 0 after this many sessions have ended");
+  cmd->add_option("--max-sessions", a->max_sessions, "Sessions open at once, at most")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_flag("--no-load", a->no_load, "Refuse 'load' requests (no supervisor hot swap)");
+  add_common_options(*cmd, a->common);
+  cmd->callback([a] { run_serve(*a); });
+}
+
+}  // namespace musel::cli
