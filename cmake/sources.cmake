@@ -35,4 +35,5 @@ set(MUSEL_SOURCES
   src/dcm/protocol.cpp
   src/dcm/server.cpp
   src/dcm/client.cpp
+  src/testbed/testbed.cpp
 )

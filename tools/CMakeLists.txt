@@ -9,6 +9,7 @@ add_executable(musel_cli
   cmd_robot.cpp
   cmd_paper.cpp
   cmd_serve.cpp
+  cmd_testbed.cpp
 )
 set_target_properties(musel_cli PROPERTIES OUTPUT_NAME musel)
 target_link_libraries(musel_cli PRIVATE musel::musel CLI11::CLI11 nlohmann_json::nlohmann_json

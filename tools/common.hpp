@@ -14,7 +14,7 @@
 namespace musel::cli {
 
 /// Documented exit codes (docs/cli.md).
-enum exit_code : int { ok = 0, bad_input = 1, bad_usage = 2 };
+enum exit_code : int { ok = 0, bad_input = 1, bad_usage = 2, dcm_lost = 3 };
 
 /// Thrown by commands for a wrong combination of options (exit code 2).
 class usage_error : public std::runtime_error {

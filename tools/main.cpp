@@ -1,5 +1,6 @@
 // musel: the command line. Parses options, calls the library, prints; exit codes are
-// 0 success, 1 bad input (or no result), 2 bad usage (docs/cli.md).
+// 0 success, 1 bad input (or no result), 2 bad usage, 3 the DES control module could not be
+// reached or went away (docs/cli.md).
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <iostream>
@@ -8,6 +9,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/dcm/link.hpp"
 #include "musel/error.hpp"
 
 int main(int argc, char** argv) {
@@ -31,6 +33,7 @@ int main(int argc, char** argv) {
   register_evaluate(app);
   register_paper(app);
   register_serve(app);
+  register_robot(app);
 
   // CLI11 reports an unknown command as "a subcommand is required": say what is wrong.
   if (argc > 1 && argv[1][0] != '-') {
@@ -63,6 +66,9 @@ int main(int argc, char** argv) {
   } catch (const musel::model_error& e) {
     std::cerr << "musel: " << e.what() << '\n';
     return bad_input;
+  } catch (const musel::dcm_unavailable& e) {
+    std::cerr << "musel: " << e.what() << '\n';
+    return dcm_lost;
   } catch (const std::bad_alloc&) {
     std::cerr << "musel: out of memory\n";
     return bad_input;

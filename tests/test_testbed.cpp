@@ -1,0 +1,164 @@
+// The physical test bed end to end: Enki robots against a DCM server over loopback TCP.
+// Every test starts its own server on an ephemeral port and stops it; the link timeouts bound
+// every wait.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+
+#include "musel/dcm/client.hpp"
+#include "musel/dcm/server.hpp"
+#include "musel/dcm/session.hpp"
+#include "musel/io/model_file.hpp"
+#include "musel/supcon/supcon.hpp"
+#include "musel/testbed/testbed.hpp"
+
+namespace musel {
+namespace {
+
+const std::string dir = std::string(MUSEL_SOURCE_DIR) + "/examples/robot/";
+
+const arena_scenario& arena() {
+  static const arena_scenario s = read_arena_scenario(dir + "arena.yaml");
+  return s;
+}
+
+const automaton& plant() {
+  static const automaton p = build_plant(read_model(dir + "plant.yaml"));
+  return p;
+}
+
+automaton costed_plant() {
+  automaton g = plant();
+  apply_costs(g, read_costs_csv(dir + "costs.csv"));
+  return g;
+}
+
+std::vector<std::vector<std::string>> events_of(const fleet_run& r) {
+  std::vector<std::vector<std::string>> out;
+  for (const arena_mission& m : r.missions) out.push_back(m.events);
+  return out;
+}
+
+fleet_run run_against(dcm_server& server, std::size_t missions, std::uint64_t seed,
+                      std::size_t robots) {
+  fleet_options o;
+  o.port = server.port();
+  o.missions = missions;
+  o.seed = seed;
+  o.robots = robots;
+  return run_fleet(arena(), o);
+}
+
+TEST(Testbed, MissionsOverTcpEqualMissionsInProcess) {
+  // The same sessions behind a socket and behind a function call: identical missions, event
+  // for event, under the costs' sampled decisions.
+  dcm_server server(dcm_server_config{.plant = costed_plant(), .decide = decide_mode::sample});
+  server.start();
+  const fleet_run tcp = run_against(server, 12, 31, 1);
+  server.stop();
+
+  dcm local(dcm_server_config{.plant = costed_plant(), .decide = decide_mode::sample});
+  const arena_runner runner(arena());
+  ASSERT_EQ(tcp.missions.size(), 12u);
+  for (std::size_t i = 0; i < 12; ++i) {
+    session_link link(local);
+    const arena_mission m = runner.run_mission(link, i, 31);
+    EXPECT_EQ(m.events, tcp.missions[i].events) << "mission " << i;
+    EXPECT_EQ(m.outcome, tcp.missions[i].outcome);
+    EXPECT_DOUBLE_EQ(m.duration, tcp.missions[i].duration);
+  }
+  EXPECT_EQ(tcp.dcm_errors, 0u);
+  // A reset, start_mission and every later event or decision is one round trip.
+  std::uint64_t events = 0;
+  for (const arena_mission& m : tcp.missions) events += m.events.size();
+  EXPECT_GE(tcp.requests, events + tcp.missions.size());
+}
+
+TEST(Testbed, TwoRobotsAtOnceGiveTheSameMissionsAsOne) {
+  dcm_server server(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+  server.start();
+  const fleet_run one = run_against(server, 16, 5, 1);
+  const fleet_run two = run_against(server, 16, 5, 2);
+  const fleet_run other_seed = run_against(server, 16, 6, 2);
+  server.stop();
+  EXPECT_EQ(events_of(one), events_of(two));
+  EXPECT_NE(events_of(one), events_of(other_seed));
+  for (std::size_t i = 0; i < one.missions.size(); ++i) EXPECT_EQ(two.missions[i].index, i);
+  EXPECT_EQ(one.control_steps, two.control_steps);
+}
+
+TEST(Testbed, OpenPlantMissionsAreTracesThePlantAccepts) {
+  dcm_server server(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+  server.start();
+  const fleet_run r = run_against(server, 30, 11, 2);
+  server.stop();
+  const mission_statistics s =
+      summarize_missions(plant(), arena().events, fleet_named_missions(r), "G");
+  EXPECT_EQ(s.missions, 30u);
+  EXPECT_EQ(s.unmodelled, 0u);
+  EXPECT_EQ(s.returned + s.robots_lost + s.timeouts, 30u);
+  const std::vector<mission_trace> t = fleet_traces(r);
+  ASSERT_EQ(t.size(), 30u);
+  EXPECT_EQ(t.front().events.front(), "start_mission");
+  EXPECT_EQ(t.back().line, 30);
+}
+
+TEST(Testbed, AServerThatIsNotThereIsDcmUnavailable) {
+  std::uint16_t port = 0;
+  {
+    dcm_server server(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+    server.start();
+    port = server.port();
+    server.stop();
+  }
+  fleet_options o;
+  o.port = port;
+  o.missions = 2;
+  EXPECT_THROW(run_fleet(arena(), o), dcm_unavailable);
+}
+
+TEST(Testbed, TheExperimentOnPhysicsInMiniature) {
+  // The paper's experiment with few missions: the shape of the result, the supervisors
+  // plugged into the running DCM, μ of the optimum on top, every mission summarised.
+  const automaton s1 = supcon(plant(), build_plant(read_model(dir + "spec-s1.yaml"))).supervisor;
+  const automaton s2 = supcon(plant(), build_plant(read_model(dir + "spec-s2.yaml"))).supervisor;
+  const std::filesystem::path out =
+      std::filesystem::path(MUSEL_BINARY_DIR) / "testbed-miniature-supervisors";
+  std::filesystem::remove_all(out);
+  testbed_options o;
+  o.identify_missions = 80;
+  o.evaluate_missions = 12;
+  o.seed = 9;
+  o.supervisor_dir = out;
+  o.snapshot_mission = 3;
+  std::vector<std::string> stages;
+  o.on_progress = [&](const testbed_progress& p) {
+    if (p.total == 0) stages.push_back(p.stage);
+  };
+  const testbed_result r = run_testbed(arena(), plant(), s1, s2, o);
+  ASSERT_EQ(r.ev.rows.size(), 5u);
+  const std::vector<std::string> names = {"G", "S1", "S2", "S*", "optimal"};
+  for (std::size_t i = 0; i < 5; ++i) {
+    EXPECT_EQ(r.ev.rows[i].name, names[i]);
+    EXPECT_EQ(r.ev.rows[i].missions, 12u);
+    ASSERT_TRUE(r.ev.rows[i].mu_initial);
+    EXPECT_LE(*r.ev.rows[i].mu_initial, *r.ev.rows[4].mu_initial + 1e-9) << names[i];
+  }
+  EXPECT_EQ(r.id.missions, 80u);
+  EXPECT_EQ(r.identify_traces.size(), 80u);
+  EXPECT_EQ(r.stages.size(), 6u);
+  EXPECT_EQ(r.snapshot.index, 3u);
+  EXPECT_FALSE(r.snapshot.trajectory.empty());
+  ASSERT_EQ(r.supervisor_files.size(), 4u);
+  for (const std::string& f : r.supervisor_files) EXPECT_TRUE(std::filesystem::exists(f)) << f;
+  // What was handed to the DCM reads back as the synthesised feedback.
+  EXPECT_EQ(std::get<state_feedback>(read_supervisor(plant(), out / "optimal.json")),
+            r.optimal_rule.policy);
+  EXPECT_EQ(stages.front(), "enki identification: 80 open-plant missions");
+  // S1 and S2 enable what their specifications allow: decisions the open plant never refuses.
+  EXPECT_EQ(r.ev.rows[0].unmodelled, 0u);
+}
+
+}  // namespace
+}  // namespace musel

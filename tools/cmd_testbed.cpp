@@ -1,0 +1,239 @@
+// musel robot: the robot process of the physical test bed (docs/testbed.md). The Enki arena
+// and the continuous control module run here; every event and decision goes over TCP to a DES
+// control module (musel serve). A thin layer over run_mission of musel/enki/runner.hpp.
+#include <fmt/format.h>
+
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <thread>
+
+#include "commands.hpp"
+#include "common.hpp"
+#include "musel/dcm/client.hpp"
+#include "musel/enki/arena.hpp"
+#include "musel/enki/runner.hpp"
+#include "musel/error.hpp"
+#include "musel/io/model_file.hpp"
+#include "musel/sim/simulator.hpp"
+
+namespace musel::cli {
+
+namespace {
+
+struct robot_args {
+  std::filesystem::path scenario_file;
+  std::string connect;
+  std::size_t missions = 1;
+  std::size_t first_mission = 0;
+  std::uint64_t seed = 1;
+  bool realtime = false;
+  std::optional<std::filesystem::path> trace;
+  std::optional<std::filesystem::path> snapshot;
+  std::optional<std::size_t> snapshot_mission;
+  std::size_t reconnect = 0;
+  double timeout = 10.0;
+  bool verbose = false;
+  common_options common;
+};
+
+// "host:port" (IPv6 literals in brackets: "[::1]:5000").
+std::pair<std::string, std::uint16_t> parse_address(const std::string& text) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos || colon == 0 || colon + 1 == text.size())
+    throw usage_error(
+        fmt::format("--connect: '{}' is not HOST:PORT (for example 127.0.0.1:5000)", text));
+  std::string host = text.substr(0, colon);
+  if (host.size() > 2 && host.front() == '[' && host.back() == ']')
+    host = host.substr(1, host.size() - 2);
+  const std::string port_text = text.substr(colon + 1);
+  unsigned long port = 0;
+  std::size_t used = 0;
+  try {
+    port = std::stoul(port_text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != port_text.size() || port == 0 || port > 65535)
+    throw usage_error(
+        fmt::format("--connect: port '{}' is not a number from 1 to 65535", port_text));
+  return {host, static_cast<std::uint16_t>(port)};
+}
+
+// The trace is written to FILE.partial after every mission and renamed to FILE at the end, so
+// a run that dies leaves its finished missions and never a half-written FILE.
+class trace_writer {
+ public:
+  trace_writer(std::optional<std::filesystem::path> file, std::string header)
+      : file_(std::move(file)), text_(std::move(header)) {
+    flush();
+  }
+  void add(const std::string& line) {
+    text_ += line;
+    text_ += '\n';
+    flush();
+  }
+  void finish() {
+    if (!file_) return;
+    write_file_atomically(*file_, text_);
+    std::error_code ec;
+    std::filesystem::remove(partial(), ec);
+  }
+
+ private:
+  std::filesystem::path partial() const { return file_->string() + ".partial"; }
+  void flush() {
+    if (file_) write_file_atomically(partial(), text_);
+  }
+  std::optional<std::filesystem::path> file_;
+  std::string text_;
+};
+
+std::string join(const std::vector<std::string>& v) {
+  std::string out;
+  for (const auto& s : v) {
+    if (!out.empty()) out += ' ';
+    out += s;
+  }
+  return out;
+}
+
+void run_robot(const robot_args& a) {
+  const auto [host, port] = parse_address(a.connect);
+  if (a.missions == 0) throw usage_error("--missions must be at least 1");
+  const std::size_t snapshot_mission = a.snapshot_mission.value_or(a.first_mission);
+  if (a.snapshot_mission && !a.snapshot)
+    throw usage_error("--snapshot-mission needs --snapshot FILE.png");
+  if (snapshot_mission < a.first_mission || snapshot_mission >= a.first_mission + a.missions)
+    throw usage_error(fmt::format("--snapshot-mission {} is not among the missions {}..{}",
+                                  snapshot_mission, a.first_mission,
+                                  a.first_mission + a.missions - 1));
+  const arena_scenario world = read_arena_scenario(a.scenario_file);
+  const arena_runner runner(world);
+
+  auto connect = [&]() {
+    tcp_link_options lo;
+    lo.timeout = std::chrono::milliseconds(static_cast<long long>(a.timeout * 1000.0));
+    return std::make_unique<tcp_link>(host, port, lo);
+  };
+  std::unique_ptr<tcp_link> link = connect();
+  if (!a.common.quiet)
+    std::cerr << fmt::format("musel robot: connected to the DCM at {}:{}, session {}\n", host, port,
+                             link->session());
+
+  trace_writer trace(a.trace,
+                     fmt::format("# musel robot: arena {}, seed {}, missions {}..{}, DCM {}:{}\n",
+                                 a.scenario_file.generic_string(), a.seed, a.first_mission,
+                                 a.first_mission + a.missions - 1, host, port));
+  nlohmann::json missions = nlohmann::json::array();
+  std::size_t counts[4] = {0, 0, 0, 0};
+  std::size_t lost_dcm = 0, reconnects = 0, errors = 0;
+  bool gave_up = false;
+  std::optional<arena_mission> snap;
+
+  for (std::size_t i = a.first_mission; i < a.first_mission + a.missions && !gave_up; ++i) {
+    arena_run_options ro;
+    ro.real_time = a.realtime;
+    ro.record_trajectory = a.snapshot && snapshot_mission == i;
+    if (a.verbose)
+      ro.on_event = [&](const arena_event& e) {
+        std::cerr << fmt::format(
+            "  mission {} [{:7.1f} s] {}{}{}\n", e.mission, e.time, e.name,
+            e.reply && !e.reply->ok ? " (refused: " + e.reply->error + ")" : std::string(),
+            e.reply && e.reply->decision ? " -> " + *e.reply->decision : std::string());
+      };
+    arena_mission m = runner.run_mission(*link, i, a.seed, ro);
+    errors += m.dcm_errors;
+    trace.add(join(m.events));
+    if (ro.record_trajectory) snap = m;
+    if (m.dcm_lost) {
+      ++lost_dcm;
+      std::cerr << fmt::format(
+          "musel robot: the DCM went away during mission {} after {} events: motors stopped, "
+          "the trace so far is kept\n",
+          i, m.events.size());
+      gave_up = true;
+      for (std::size_t attempt = 1; attempt <= a.reconnect && gave_up; ++attempt) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(200 * attempt));
+        try {
+          link = connect();
+          gave_up = false;
+          ++reconnects;
+          std::cerr << fmt::format("musel robot: reconnected (attempt {})\n", attempt);
+        } catch (const dcm_unavailable& e) {
+          std::cerr << fmt::format("musel robot: reconnect attempt {} of {} failed: {}\n", attempt,
+                                   a.reconnect, e.what());
+        }
+      }
+    } else {
+      ++counts[static_cast<std::size_t>(m.outcome)];
+    }
+    if (!a.common.quiet && !a.common.json)
+      std::cout << fmt::format(
+          "mission {:>4}: {:<9} {:7.1f} s, {:>3} events, battery {:.2f}{}\n", i,
+          m.dcm_lost ? "DCM lost" : to_string(m.outcome), m.duration, m.events.size(),
+          m.final_battery,
+          m.dcm_errors ? fmt::format(", {} refused by the DCM", m.dcm_errors) : std::string());
+    missions.push_back({{"index", i},
+                        {"outcome", m.dcm_lost ? "dcm_lost" : to_string(m.outcome)},
+                        {"duration", m.duration},
+                        {"final_battery", m.final_battery},
+                        {"events", m.events.size()},
+                        {"dcm_errors", m.dcm_errors}});
+  }
+  trace.finish();
+  if (snap && a.snapshot) write_snapshot_png(world, *snap, *a.snapshot);
+
+  if (a.common.json) {
+    nlohmann::json j;
+    j["scenario"] = a.scenario_file.generic_string();
+    j["dcm"] = fmt::format("{}:{}", host, port);
+    j["seed"] = a.seed;
+    j["missions"] = missions;
+    j["returned"] = counts[static_cast<std::size_t>(mission_outcome::returned)];
+    j["destroyed"] = counts[static_cast<std::size_t>(mission_outcome::destroyed)];
+    j["stranded"] = counts[static_cast<std::size_t>(mission_outcome::stranded)];
+    j["timeout"] = counts[static_cast<std::size_t>(mission_outcome::timeout)];
+    j["dcm_lost"] = lost_dcm;
+    j["reconnects"] = reconnects;
+    j["dcm_errors"] = errors;
+    j["trace"] = a.trace ? nlohmann::json(a.trace->string()) : nlohmann::json(nullptr);
+    j["snapshot"] = a.snapshot ? nlohmann::json(a.snapshot->string()) : nlohmann::json(nullptr);
+    print_json(j);
+  }
+  if (gave_up)
+    throw dcm_unavailable(fmt::format("the DCM at {}:{} is gone; {} of {} missions ran", host, port,
+                                      missions.size(), a.missions));
+}
+
+}  // namespace
+
+void register_robot(CLI::App& app) {
+  auto a = std::make_shared<robot_args>();
+  CLI::App* cmd = app.add_subcommand(
+      "robot", "The robot process: Enki arena missions, events and decisions over TCP with a DCM");
+  cmd->add_option("--scenario", a->scenario_file, "Arena scenario (docs/arena-format.md)")
+      ->required();
+  cmd->add_option("--connect", a->connect, "HOST:PORT of the DCM (musel serve)")->required();
+  cmd->add_option("--missions", a->missions, "Number of missions")->capture_default_str();
+  cmd->add_option("--first-mission", a->first_mission,
+                  "Index of the first mission (mission i draws its world from --seed and i)")
+      ->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Seed of the world's random streams")->capture_default_str();
+  cmd->add_flag("--realtime", a->realtime, "Run at the control rate (10 Hz) instead of flat out");
+  cmd->add_option("--trace", a->trace,
+                  "Write the event traces, one mission per line (the identification format)");
+  cmd->add_option("--snapshot", a->snapshot, "Draw the arena and a mission's trajectory (PNG)");
+  cmd->add_option("--snapshot-mission", a->snapshot_mission,
+                  "The mission --snapshot draws (default: the first)");
+  cmd->add_option("--reconnect", a->reconnect,
+                  "If the DCM goes away, try to reconnect this many times and go on")
+      ->capture_default_str();
+  cmd->add_option("--timeout", a->timeout, "Seconds to wait for the DCM's answer")
+      ->capture_default_str();
+  cmd->add_flag("-v,--verbose", a->verbose, "Print every event as it happens (stderr)");
+  add_common_options(*cmd, a->common);
+  cmd->callback([a] { run_robot(*a); });
+}
+
+}  // namespace musel::cli
