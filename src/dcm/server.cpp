@@ -123,8 +123,13 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
       } else {
         line.append(p, chunk);
         if (nl) {
+          const std::uint64_t generation = srv.d->generation();
           queue(proto->handle(line));
           line.clear();
+          if (srv.d->generation() != generation)
+            srv.log(fmt::format("session {} loaded supervisor '{}' (generation {})",
+                                proto->session().id(), srv.d->supervisor_name(),
+                                srv.d->generation()));
           if (proto->closing()) finished = true;
         }
       }
