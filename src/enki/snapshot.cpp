@@ -35,7 +35,7 @@ const marker markers[] = {
     {"supply finished / fight won", 7, "#2166ac"},  // filled circle
     {"supply failed / fight lost", 5, "#b2182b"},   // filled square
     {"battery or gripper report", 2, "#e08214"},    // cross
-    {"mission end", 65, "#000000"},                 // hollow circle
+    {"mission end", 6, "#000000"},                  // hollow circle
 };
 
 int kind_of(const scenario_events& ev, const std::string& e) {
@@ -71,9 +71,10 @@ void write_snapshot_png(const arena_scenario& s, const arena_mission& m,
         png.string(), gnuplot));
   const double k = 0.01;  // cm -> m
   std::string gp;
-  gp += "set terminal pngcairo size 1100," +
-        std::to_string(static_cast<int>(std::lround(1100 * s.height / s.width * 0.92 + 90))) +
-        " font \"Sans,10\"\nset output outfile\n";
+  // Plot area about 1000 px wide, the legend below it.
+  const int height = static_cast<int>(std::lround(1000.0 * s.height / s.width)) + 230;
+  gp += fmt::format("set terminal pngcairo size 1100,{} font \"Sans,11\"\nset output outfile\n",
+                    height);
   gp +=
       fmt::format("set title {}\n",
                   quoted(fmt::format("{}: mission {} ({}{}), {:.0f} s, {} events, battery {:.0f} %",
@@ -83,7 +84,7 @@ void write_snapshot_png(const arena_scenario& s, const arena_mission& m,
   gp += fmt::format("set xrange [0:{}]\nset yrange [0:{}]\nset size ratio -1\n", s.width * k,
                     s.height * k);
   gp += "set xlabel \"x (m)\"\nset ylabel \"y (m)\"\nset grid lc rgb \"#dddddd\"\n";
-  gp += "set key outside right top box opaque\nset border lw 3\n";
+  gp += "set key outside below center horizontal maxrows 3 box opaque width 2\nset border lw 3\n";
   int object = 1;
   for (const arena_box& b : s.obstacles) {
     const double c = std::cos(b.angle), sn = std::sin(b.angle);
@@ -108,6 +109,13 @@ void write_snapshot_png(const arena_scenario& s, const arena_mission& m,
   disc(s.blue.position, s.blue.radius, hex(s.blue.colour), "fs solid 1.0 front");
   disc(s.pink.position, s.pink.radius, hex(s.pink.colour), "fs solid 1.0 front");
   disc(s.enemy.post, s.enemy.radius, hex(s.enemy.colour), "fs empty border lw 2 front");
+  if (!m.enemy_trajectory.empty()) {
+    // Where the enemy ended: a grey wreck when the robot won a fight against it.
+    const bool won =
+        std::find(m.events.begin(), m.events.end(), s.events.win_fight) != m.events.end();
+    const pose& e = m.enemy_trajectory.back();
+    disc({e.x, e.y}, s.enemy.radius, won ? "#595959" : hex(s.enemy.colour), "fs solid 1.0 front");
+  }
   gp +=
       fmt::format("set label \"base\" at {:.4f},{:.4f} center front\n", s.base.x * k, s.base.y * k);
   gp += fmt::format("set label \"blue\" at {:.4f},{:.4f} center offset 0,1.2 front\n",

@@ -321,6 +321,7 @@ struct arena_world::impl {
   // Search: the heading it steers to, changed at random times.
   double search_heading = 0.0;
   vec2 search_goal;
+  bool escaping = false;
   double next_turn = 0.0;
 
   // Supply.
@@ -558,7 +559,20 @@ struct arena_world::impl {
         const vec2 p = position(b_robot);
         search_heading = std::atan2(search_goal.y - p.y, search_goal.x - p.x);
         avoidance(ranges, nullptr, n_bodies, turn, blocked);
-        steer(rb, rb.angle, search_heading, vmax, turn, blocked, wb);
+        if (blocked > 0.6) {
+          // Against an obstacle the goal gives way: turn in place until the way is free,
+          // then head for a new random point (a goal behind a wall would hold the robot
+          // in the balance of goal and avoidance).
+          drive(rb, 0.0, turn >= 0.0 ? 2.0 : -2.0, wb);
+          if (!escaping) {
+            search_goal = {s.width * detail::uniform01(g_search),
+                           s.height * detail::uniform01(g_search)};
+            escaping = true;
+          }
+        } else {
+          escaping = false;
+          steer(rb, rb.angle, search_heading, vmax, turn, blocked, wb);
+        }
         break;
       }
       case arena_behaviour::avoid: {

@@ -65,7 +65,7 @@ struct arena_robot {
   /// sight (obstacles hide them), all around the robot.
   double detector_range = 90.0;
   /// Mean time between the random turns of the search (s).
-  double turn_interval = 6.0;
+  double turn_interval = 10.0;
 };
 
 /// The enemy: a differential-drive robot that wanders near its post and pursues the robot
@@ -74,17 +74,17 @@ struct arena_enemy {
   vec2 post;
   double radius = 22.0;
   arena_colour colour{0.85, 0.1, 0.1};
-  double max_speed = 25.0;       ///< slower than the robot, so avoiding works
-  double sight_range = 150.0;    ///< sees the robot (rim to rim, in line of sight)
-  double wander_radius = 100.0;  ///< wanders around the post
-  double leash = 280.0;          ///< pursues only while the robot is this close to the post
+  double max_speed = 25.0;      ///< slower than the robot, so avoiding works
+  double sight_range = 150.0;   ///< sees the robot (rim to rim, in line of sight)
+  double wander_radius = 90.0;  ///< wanders around the post
+  double leash = 260.0;         ///< pursues only while the robot is this close to the post
 };
 
 /// Battery: drained per cm the wheels drive and per second of each activity (indexed by
 /// musel::activity); it reports medium, low and dead when it crosses those levels.
 struct arena_battery {
-  double per_cm = 0.00004;
-  double per_second[num_activities] = {0.0004, 0.002, 0.012, 0.0004, 0.0004};
+  double per_cm = 0.00006;
+  double per_second[num_activities] = {0.0004, 0.0025, 0.012, 0.0004, 0.0004};
   double medium = 0.6;
   double low = 0.3;
   double dead = 0.05;
@@ -92,7 +92,7 @@ struct arena_battery {
 
 struct arena_supply {
   /// Rate (per second in contact) at which the unit drops the supply and it fails.
-  double fail_rate = 0.01;
+  double fail_rate = 0.008;
   /// Rim-to-rim distance that counts as contact (cm).
   double contact = 4.0;
   /// A supply whose unit is not reached within this time fails (s).
@@ -104,9 +104,9 @@ struct arena_supply {
 /// at 1). The robot's hit rate is linear in its battery level, from `robot_hits_empty` at 0
 /// to `robot_hits_full` at 1. The first health at 0 ends the fight.
 struct arena_fight {
-  double robot_hits_full = 0.6;
+  double robot_hits_full = 0.7;
   double robot_hits_empty = 0.1;
-  double enemy_hits = 0.35;
+  double enemy_hits = 0.3;
   double robot_damage = 0.2;  ///< per hit of the robot, off the enemy's health
   double enemy_damage = 0.2;  ///< per hit of the enemy, off the robot's health
   double contact = 6.0;
@@ -121,12 +121,12 @@ struct arena_scenario {
   double height = 700.0;
   std::vector<arena_box> obstacles;
 
-  vec2 base{120.0, 120.0};
+  vec2 base{110.0, 110.0};
   double base_radius = 60.0;
 
-  arena_unit blue{{520.0, 600.0}, 15.0, {0.1, 0.3, 0.95}, 20.0};
-  arena_unit pink{{880.0, 120.0}, 15.0, {1.0, 0.45, 0.75}, 30.0};
-  arena_enemy enemy{{520.0, 300.0}};
+  arena_unit blue{{150.0, 620.0}, 15.0, {0.1, 0.3, 0.95}, 20.0};
+  arena_unit pink{{890.0, 100.0}, 15.0, {1.0, 0.45, 0.75}, 30.0};
+  arena_enemy enemy{{500.0, 420.0}};
   arena_robot robot;
   arena_battery battery;
   double gripper_fault_rate = 0.001;  ///< faults per second away from the base

@@ -1,0 +1,3 @@
+musel-arena: 1
+enemy:
+  post: [500]

@@ -1,0 +1,4 @@
+musel-arena: 1
+base:
+  position: [110, one hundred]
+  radius: 60
