@@ -54,12 +54,24 @@ target_link_libraries(musel PUBLIC Threads::Threads
 if(OpenMP_CXX_FOUND)
   target_link_libraries(musel PUBLIC OpenMP::OpenMP_CXX)
 endif()
-# Enki (Debian libenki-dev), the 2D physics of the arena test bed (src/enki/).
-find_path(ENKI_INCLUDE_DIR enki/PhysicalEngine.h REQUIRED)
-find_library(ENKI_LIBRARY enki REQUIRED)
-target_include_directories(musel SYSTEM PRIVATE ${ENKI_INCLUDE_DIR})
-target_link_libraries(musel PRIVATE ${ENKI_LIBRARY})
 set_target_properties(musel PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# The test bed and experiments, over the core library (cmake/sources.cmake says why apart).
+# Enki (Debian libenki-dev) is the 2D physics of the arena (src/enki/).
+find_path(ENKI_INCLUDE_DIR enki/PhysicalEngine.h)
+find_library(ENKI_LIBRARY enki)
+if(NOT ENKI_INCLUDE_DIR OR NOT ENKI_LIBRARY)
+  message(FATAL_ERROR "Enki not found: install it (Debian: apt-get install libenki-dev, or scripts/setup.sh)")
+endif()
+add_library(musel_testbed ${MUSEL_TESTBED_SOURCES})
+add_library(musel::testbed ALIAS musel_testbed)
+set_target_properties(musel_testbed PROPERTIES EXPORT_NAME testbed POSITION_INDEPENDENT_CODE ON)
+target_include_directories(musel_testbed PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_include_directories(musel_testbed SYSTEM PRIVATE ${ENKI_INCLUDE_DIR})
+target_compile_options(musel_testbed PRIVATE -Wall -Wextra -Wpedantic)
+target_link_libraries(musel_testbed PUBLIC musel
+                                    PRIVATE ${ENKI_LIBRARY} yaml-cpp nlohmann_json::nlohmann_json
+                                            fmt::fmt)
 
 if(MUSEL_BUILD_TOOLS)
   find_package(CLI11 REQUIRED)
@@ -78,7 +90,7 @@ endif()
 
 # Installation: library, headers and a CMake package, so find_package(musel) works.
 include(CMakePackageConfigHelpers)
-install(TARGETS musel EXPORT musel-targets
+install(TARGETS musel musel_testbed EXPORT musel-targets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

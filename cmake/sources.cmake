@@ -25,15 +25,21 @@ set(MUSEL_SOURCES
   src/identify/traces.cpp
   src/identify/identify.cpp
   src/learn/qlearning.cpp
-  src/report/paper.cpp
-  src/report/gnuplot.cpp
-  src/enki/arena.cpp
-  src/enki/world.cpp
-  src/enki/runner.cpp
-  src/enki/snapshot.cpp
   src/dcm/session.cpp
   src/dcm/protocol.cpp
   src/dcm/server.cpp
   src/dcm/client.cpp
+)
+
+# The test bed and the experiments (musel::testbed): the Enki arena, robots against the DCM
+# over TCP, and the paper's experiment end to end. Separate from the core library because it
+# needs a physics simulator (Enki, GPL-2+) that a supervisor running on a robot does not.
+set(MUSEL_TESTBED_SOURCES
+  src/enki/arena.cpp
+  src/enki/world.cpp
+  src/enki/runner.cpp
+  src/enki/snapshot.cpp
   src/testbed/testbed.cpp
+  src/report/gnuplot.cpp
+  src/report/paper.cpp
 )

@@ -6,7 +6,7 @@ set(MUSEL_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "The shared/ f
 
 function(musel_add_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE musel::musel GTest::gtest GTest::gtest_main
+  target_link_libraries(${name} PRIVATE musel::testbed GTest::gtest GTest::gtest_main
                                         nlohmann_json::nlohmann_json fmt::fmt)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
@@ -55,5 +55,5 @@ musel_add_test(test_generate test_generate.cpp)
 musel_add_test(test_qlearning test_qlearning.cpp)
 musel_add_test(test_paper test_paper.cpp)
 musel_add_test(test_dcm test_dcm.cpp)
-musel_add_test(test_testbed test_testbed.cpp)
 musel_add_test(test_enki test_enki.cpp)
+musel_add_test(test_testbed test_testbed.cpp)

@@ -206,3 +206,51 @@ TEST(paper, the_json_output_has_the_documented_keys) {
   EXPECT_EQ(j["q_learning"]["curve"].size(), r.learning.curve.size());
   EXPECT_TRUE(fs::exists(dir / "report.md"));
 }
+
+TEST(paper, the_enki_engine_adds_the_experiment_on_physics_and_reproduces) {
+  // A small run on physics twice with one seed: the same Enki tables and files, every
+  // decision through the DCM over loopback TCP; the report has the section and its files.
+  auto small = [](const fs::path& out, std::size_t threads) {
+    paper_options o = options_for(77, out);
+    o.engine = paper_engine::enki;
+    o.identify_missions = 120;
+    o.evaluate_missions = 16;
+    o.learning.missions = 400;
+    o.snapshot_mission = 2;
+    o.threads = threads;
+    return run_paper(o);
+  };
+  const fs::path dir_a = scratch("enki-a");
+  const fs::path dir_b = scratch("enki-b");
+  const paper_result a = small(dir_a, 2);
+  const paper_result b = small(dir_b, 1);
+  ASSERT_TRUE(a.enki);
+  ASSERT_TRUE(b.enki);
+  ASSERT_EQ(a.enki->supervisors.size(), 5u);
+  for (const char* f :
+       {"enki-table3.csv", "enki-cumulative.csv", "enki-costs.csv", "enki-identification.csv",
+        "enki-traces.txt", "enki-supervisors/s1.yaml", "enki-supervisors/s2.yaml",
+        "enki-supervisors/s-star.json", "enki-supervisors/optimal.json"}) {
+    ASSERT_TRUE(fs::exists(dir_a / f)) << f;
+    EXPECT_EQ(slurp(dir_a / f), slurp(dir_b / f)) << f;
+    EXPECT_NE(std::find(a.files.begin(), a.files.end(), f), a.files.end()) << f;
+  }
+  EXPECT_NE(a.report.find("## On physics: the Enki test bed"), std::string::npos);
+  // From the identification on (the paragraph before names the robots at once, 2 against 1).
+  auto physics = [](const paper_result& r) {
+    const std::string w = without_timings(r.report);
+    const std::size_t from = w.find("**Identification.**", w.find("## On physics"));
+    return w.substr(from, w.find("## Q-learning") - from);
+  };
+  EXPECT_EQ(physics(a), physics(b));
+  if (detail::find_program("gnuplot")) {
+    EXPECT_EQ(slurp(dir_a / "enki-arena.png").substr(1, 3), "PNG");
+    EXPECT_NE(a.report.find("](enki-arena.png)"), std::string::npos);
+    EXPECT_NE(a.report.find("](enki-cumulative.png)"), std::string::npos);
+  }
+  EXPECT_EQ(a.enki->bed.snapshot.index, 2u);
+  EXPECT_EQ(a.enki->bed.id.missions, 120u);
+  EXPECT_TRUE(a.enki->optimum_is_best);
+  // The traces file reads back as the identification's missions.
+  EXPECT_EQ(read_traces(dir_a / "enki-traces.txt").size(), 120u);
+}

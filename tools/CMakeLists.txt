@@ -12,6 +12,6 @@ add_executable(musel_cli
   cmd_testbed.cpp
 )
 set_target_properties(musel_cli PROPERTIES OUTPUT_NAME musel)
-target_link_libraries(musel_cli PRIVATE musel::musel CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(musel_cli PRIVATE musel::testbed CLI11::CLI11 nlohmann_json::nlohmann_json
                                         fmt::fmt)
 install(TARGETS musel_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -19,6 +19,8 @@ struct paper_args {
   std::size_t learn_missions = paper_learning_defaults().missions;
   std::size_t threads = 2;
   bool no_figures = false;
+  std::string engine = "simulator";
+  std::optional<std::filesystem::path> arena;
   common_options common;
 };
 
@@ -105,6 +107,35 @@ nlohmann::json paper_json(const paper_result& r, const paper_args& a) {
     t4.push_back(
         {{"item", t.item}, {"q_learning", t.q_learning}, {"mu_selection", t.mu_selection}});
   j["table4"] = t4;
+  if (r.enki) {
+    const paper_enki_result& e = *r.enki;
+    const identification& eid = e.bed.id;
+    nlohmann::json esups = nlohmann::json::object();
+    for (const auto& s : e.supervisors) esups[s.key] = supervisor_json(s);
+    nlohmann::json stages = nlohmann::json::array();
+    for (const auto& st : e.bed.stages)
+      stages.push_back({{"stage", st.stage},
+                        {"seconds", st.run.seconds},
+                        {"simulated_seconds", st.run.simulated_seconds},
+                        {"control_steps", st.run.control_steps},
+                        {"round_trips", st.run.requests},
+                        {"dcm_errors", st.run.dcm_errors}});
+    j["enki"] = {{"arena", e.arena.generic_string()},
+                 {"robots", e.robots},
+                 {"identify_seed", e.bed.identify_seed},
+                 {"identification",
+                  {{"missions", eid.missions},
+                   {"events", eid.events},
+                   {"visited", eid.plant.num_states() - eid.unvisited.size()},
+                   {"min_visits", eid.min_visits()},
+                   {"unmodelled", eid.unmodelled.size()}}},
+                 {"mu_star", e.mu_star},
+                 {"optimum_is_best", e.optimum_is_best},
+                 {"supervisors", esups},
+                 {"conclusions", e.conclusions},
+                 {"stages", stages},
+                 {"seconds", e.bed.seconds}};
+  }
   j["optimum_is_best"] = r.optimum_is_best;
   j["conclusions"] = r.conclusions;
   j["warnings"] = r.warnings;
@@ -128,6 +159,11 @@ void run_paper_command(const paper_args& a) {
   o.threads = a.threads;
   o.figures = !a.no_figures;
   o.learning.missions = a.learn_missions;
+  o.engine = parse_paper_engine(a.engine);
+  if (a.arena) {
+    if (o.engine != paper_engine::enki) throw usage_error("--arena needs --engine enki");
+    o.arena = *a.arena;
+  }
   if (!std::filesystem::exists(a.robot / "plant.yaml"))
     throw usage_error(
         fmt::format("{}: no plant.yaml there (run from the repository root, or "
@@ -143,6 +179,9 @@ void run_paper_command(const paper_args& a) {
       std::cerr << fmt::format("\rmusel: paper: {} {}/{}", p.stage, p.done, p.total);
       counter_open = p.done < p.total;
       if (!counter_open) std::cerr << '\n';
+    } else if (p.total >= 100 && p.done % (p.total / 10) == 0) {
+      // Into a log: a line every tenth of a long stage.
+      std::cerr << fmt::format("musel: paper: {} {}/{}\n", p.stage, p.done, p.total);
     }
   };
   paper_result r = run_paper(o);
@@ -177,6 +216,12 @@ void register_paper(CLI::App& app) {
   cmd->add_option("--out", a->out, "Folder for report.md, the CSVs and the figures")
       ->capture_default_str();
   cmd->add_flag("--no-figures", a->no_figures, "Do not run gnuplot (CSVs and scripts only)");
+  cmd->add_option("--engine", a->engine,
+                  "simulator, or enki: also run the experiment on physics (Enki robots, the DCM "
+                  "over TCP) and report it beside")
+      ->capture_default_str();
+  cmd->add_option("--arena", a->arena,
+                  "Arena scenario of the Enki test bed (default: ROBOT_DIR/arena.yaml)");
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_paper_command(*a); });
 }

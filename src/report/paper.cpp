@@ -12,13 +12,26 @@
 #include <tuple>
 
 #include "musel/compose/reachability.hpp"
+#include "musel/enki/runner.hpp"
 #include "musel/error.hpp"
+#include "musel/identify/traces.hpp"
 #include "musel/io/model_file.hpp"
 #include "musel/measure/measure.hpp"
 #include "musel/supcon/supcon.hpp"
 #include "report/gnuplot.hpp"
 
 namespace musel {
+
+std::string to_string(paper_engine e) {
+  return e == paper_engine::enki ? "enki" : "simulator";
+}
+
+paper_engine parse_paper_engine(const std::string& name) {
+  if (name == "simulator") return paper_engine::simulator;
+  if (name == "enki") return paper_engine::enki;
+  throw model_error(fmt::format("unknown engine '{}'{} (simulator or enki)", name,
+                                did_you_mean(name, {"simulator", "enki"})));
+}
 
 qlearning_options paper_learning_defaults() {
   qlearning_options o;
@@ -215,17 +228,18 @@ std::vector<table3_line> table3_lines() {
   };
 }
 
-std::vector<std::string> table3_header(const paper_result& r) {
-  std::vector<std::string> h = {fmt::format("{} missions, seed {}", r.ev.missions, r.ev.seed)};
-  for (const auto& s : r.supervisors) h.push_back(s.name);
+std::vector<std::string> table3_header(const evaluation& ev,
+                                       const std::vector<paper_supervisor>& sups) {
+  std::vector<std::string> h = {fmt::format("{} missions, seed {}", ev.missions, ev.seed)};
+  for (const auto& s : sups) h.push_back(s.name);
   return h;
 }
 
-std::vector<std::vector<std::string>> table3_rows(const paper_result& r) {
+std::vector<std::vector<std::string>> table3_rows(const std::vector<paper_supervisor>& sups) {
   std::vector<std::vector<std::string>> rows;
   for (const auto& l : table3_lines()) {
     std::vector<std::string> row = {l.label};
-    for (const auto& s : r.supervisors) row.push_back(l.cell(s));
+    for (const auto& s : sups) row.push_back(l.cell(s));
     rows.push_back(std::move(row));
   }
   return rows;
@@ -337,27 +351,40 @@ std::vector<paper_table4_row> build_table4(const paper_result& r, double identif
   return t;
 }
 
-std::vector<std::string> build_conclusions(paper_result& r) {
+const paper_supervisor& find_key(const std::vector<paper_supervisor>& sups,
+                                 const std::string& key) {
+  for (const auto& s : sups)
+    if (s.key == key) return s;
+  throw model_error("paper: no supervisor '" + key + "'");
+}
+
+// Conclusions 1-3, on the simulator's run or the test bed's: the optimum's μ against
+// everyone's, the paper's rule against the optimum, and the rankings by μ and by cumulative
+// performance.
+std::vector<std::string> measure_conclusions(const std::vector<paper_supervisor>& sups,
+                                             const synthesis_result& paper_rule,
+                                             const synthesis_result& optimal_rule,
+                                             const identification& id, std::size_t missions,
+                                             bool& optimum_is_best) {
   std::vector<std::string> c;
-  const paper_supervisor& opt = find_supervisor(r, "optimal");
-  const paper_supervisor& star = find_supervisor(r, "S*");
-  const paper_supervisor& ql = find_supervisor(r, "Q-learning");
+  const paper_supervisor& opt = find_key(sups, "optimal");
+  const paper_supervisor& star = find_key(sups, "S*");
   // 1. The optimum's μ against everyone's.
-  r.optimum_is_best = true;
+  optimum_is_best = true;
   std::string others;
-  for (const auto& s : r.supervisors) {
+  for (const auto& s : sups) {
     if (s.key == "optimal") continue;
-    if (s.mu_initial > opt.mu_initial + 1e-9) r.optimum_is_best = false;
+    if (s.mu_initial > opt.mu_initial + 1e-9) optimum_is_best = false;
     others += fmt::format("{}{} {}", others.empty() ? "" : ", ", s.name, f4(s.mu_initial));
   }
   c.push_back(fmt::format("The exact optimum has the largest μ(initial): {} ({} against {}).",
-                          r.optimum_is_best ? "yes" : "NO", f4(opt.mu_initial), others));
+                          optimum_is_best ? "yes" : "NO", f4(opt.mu_initial), others));
   // 2. The paper's rule.
   std::size_t differ = 0;
-  const automaton& g = r.id.plant;
+  const automaton& g = id.plant;
   for (state_id s = 0; s < g.num_states(); ++s)
     for (auto t = g.offsets()[s]; t < g.offsets()[s + 1]; ++t)
-      if (r.paper_rule.policy.enabled[t] != r.optimal_rule.policy.enabled[t]) {
+      if (paper_rule.policy.enabled[t] != optimal_rule.policy.enabled[t]) {
         ++differ;
         break;
       }
@@ -366,10 +393,10 @@ std::vector<std::string> build_conclusions(paper_result& r) {
       fmt::format("The paper's rule (S*) {} the optimum at the initial state (μ {} against {}, "
                   "certificate {:.3g}); the two policies differ at {} state{}.",
                   std::abs(rule_gap) <= 1e-9 ? "reaches" : "falls short of", f4(star.mu_initial),
-                  f4(opt.mu_initial), r.paper_rule.certificate, differ, differ == 1 ? "" : "s"));
+                  f4(opt.mu_initial), paper_rule.certificate, differ, differ == 1 ? "" : "s"));
   // 3. Rankings by μ and by cumulative performance.
   std::vector<const paper_supervisor*> by_mu, by_cum;
-  for (const auto& s : r.supervisors) {
+  for (const auto& s : sups) {
     by_mu.push_back(&s);
     by_cum.push_back(&s);
   }
@@ -393,13 +420,13 @@ std::vector<std::string> build_conclusions(paper_result& r) {
     return out;
   };
   c.push_back("Ranking by μ(initial): " + ranking(by_mu, true) + ".");
-  c.push_back(fmt::format("Ranking by cumulative performance over {} missions: {}.", r.ev.missions,
+  c.push_back(fmt::format("Ranking by cumulative performance over {} missions: {}.", missions,
                           ranking(by_cum, false)));
   std::vector<std::string> swapped;
-  for (std::size_t i = 0; i < r.supervisors.size(); ++i)
-    for (std::size_t j = i + 1; j < r.supervisors.size(); ++j) {
-      const auto& a = r.supervisors[i];
-      const auto& b = r.supervisors[j];
+  for (std::size_t i = 0; i < sups.size(); ++i)
+    for (std::size_t j = i + 1; j < sups.size(); ++j) {
+      const auto& a = sups[i];
+      const auto& b = sups[j];
       const double dm = a.mu_initial - b.mu_initial;
       const double dc = a.stats.cumulative_performance() - b.stats.cumulative_performance();
       if (std::abs(dm) > 1e-9 && std::abs(dc) > 1e-9 && (dm > 0) != (dc > 0))
@@ -415,8 +442,16 @@ std::vector<std::string> build_conclusions(paper_result& r) {
         "horizon of about {:.0f} events), the cumulative performance sums per mission, so a "
         "supervisor that ends missions early loses little μ but forgoes rewards within them "
         "(docs/paper.md).",
-        list, r.id.theta, 1.0 / r.id.theta));
+        list, id.theta, 1.0 / id.theta));
   }
+  return c;
+}
+
+std::vector<std::string> build_conclusions(paper_result& r) {
+  std::vector<std::string> c = measure_conclusions(r.supervisors, r.paper_rule, r.optimal_rule,
+                                                   r.id, r.ev.missions, r.optimum_is_best);
+  const paper_supervisor& opt = find_supervisor(r, "optimal");
+  const paper_supervisor& ql = find_supervisor(r, "Q-learning");
   // 4. Q-learning.
   const qlearning_result& q = r.learning;
   const bool same_space =
@@ -486,28 +521,30 @@ std::string identification_gp(const paper_result& r) {
   return s + plot + "\n";
 }
 
-std::string cumulative_gp(const paper_result& r) {
-  std::string s =
-      "# Figure 5 of the paper from cumulative.csv (musel paper): cumulative performance of\n"
-      "# every supervisor over the same missions. Run in this folder: gnuplot cumulative.gp\n"
-      "if (!exists(\"outfile\")) outfile = \"cumulative.png\"\n"
-      "set terminal pngcairo size 1000,600 font \"Sans,11\"\n"
-      "set output outfile\n"
-      "set datafile separator \",\"\n"
-      "set termoption noenhanced\n"
-      "set key left top\n"
-      "set grid\n"
-      "set xlabel \"mission\"\n"
-      "set ylabel \"cumulative performance (sum of chi over the states entered)\"\n";
+std::string cumulative_gp(const evaluation& ev, const std::vector<paper_supervisor>& sups,
+                          const std::string& stem, const std::string& engine) {
+  std::string s = fmt::format(
+      "# Figure 5 of the paper from {0}.csv (musel paper): cumulative performance of\n"
+      "# every supervisor over the same missions{1}. Run in this folder: gnuplot {0}.gp\n"
+      "if (!exists(\"outfile\")) outfile = \"{0}.png\"\n",
+      stem, engine.empty() ? "" : " (" + engine + ")");
+  s += "set terminal pngcairo size 1000,600 font \"Sans,11\"\n"
+       "set output outfile\n"
+       "set datafile separator \",\"\n"
+       "set termoption noenhanced\n"
+       "set key left top\n"
+       "set grid\n"
+       "set xlabel \"mission\"\n"
+       "set ylabel \"cumulative performance (sum of chi over the states entered)\"\n";
   s += fmt::format(
-      "set title \"Figure 5: cumulative performance over {} missions (seed {}, common random "
+      "set title \"Figure 5{}: cumulative performance over {} missions (seed {}, common random "
       "numbers)\"\n",
-      r.ev.missions, r.ev.seed);
+      engine.empty() ? "" : ", " + engine, ev.missions, ev.seed);
   const std::vector<std::string> colours = {"#9400d3", "#009e73", "#56b4e9",
                                             "#e69f00", "#000000", "#d55e00"};
   std::string plot;
-  for (std::size_t i = 0; i < r.supervisors.size(); ++i) {
-    const auto& sup = r.supervisors[i];
+  for (std::size_t i = 0; i < sups.size(); ++i) {
+    const auto& sup = sups[i];
     std::string title = sup.name;
     if (sup.key == "null") title += " (null supervisor)";
     if (sup.key == "S*") title += " (paper's rule)";
@@ -516,8 +553,8 @@ std::string cumulative_gp(const paper_result& r) {
     const std::string style = sup.key == "optimal" ? "lw 2 dt 2"
                               : sup.key == "S*"    ? "lw 4"
                                                    : "lw 2";
-    plot += fmt::format("{}\"cumulative.csv\" using 1:{} with lines {} lc rgb \"{}\" title {}",
-                        plot.empty() ? "plot " : ", \\\n     ", i + 2, style,
+    plot += fmt::format("{}\"{}.csv\" using 1:{} with lines {} lc rgb \"{}\" title {}",
+                        plot.empty() ? "plot " : ", \\\n     ", stem, i + 2, style,
                         colours[i % colours.size()], gp_string(title));
   }
   return s + plot + "\n";
@@ -574,8 +611,7 @@ std::string qlearning_gp(const paper_result& r) {
 
 // ---- the report ---------------------------------------------------------------------------
 
-std::string identification_summary(const paper_result& r) {
-  const identification& id = r.id;
+std::string identification_summary(const identification& id, std::uint64_t seed) {
   const std::size_t need = hoeffding_visits(0.02, id.alpha);
   std::size_t below = 0;
   for (state_id q = 0; q < id.plant.num_states(); ++q)
@@ -583,7 +619,7 @@ std::string identification_summary(const paper_result& r) {
   std::string s = fmt::format(
       "{} open-plant missions (seed {}), {} events replayed; {} of {} states visited; fewest "
       "visits {}",
-      id.missions, r.identify_seed, id.events, id.plant.num_states() - id.unvisited.size(),
+      id.missions, seed, id.events, id.plant.num_states() - id.unvisited.size(),
       id.plant.num_states(), id.min_visits());
   if (id.min_visits())
     s += fmt::format(" (Hoeffding accuracy {:.4f} at confidence {})", id.worst_epsilon(),
@@ -620,6 +656,107 @@ std::string learning_rows_text(const paper_result& r, bool markdown) {
   return markdown ? md_table(header, rows) : text_table(header, rows);
 }
 
+// The sizes of a Table III contender: the supcon automaton for S1 and S2, the accessible part
+// of the closed loop for state feedback, the plant's accessible part for G.
+paper_supervisor contender_row(const std::string& key, const mission_statistics& stats,
+                               const automaton& plant, const automaton& costed,
+                               const automaton* supcon_automaton, const state_feedback* f) {
+  paper_supervisor s;
+  s.key = key;
+  s.name = stats.name;
+  s.stats = stats;
+  s.mu_initial = stats.mu_initial.value_or(0.0);
+  if (supcon_automaton) {
+    s.states = supcon_automaton->num_states();
+    s.transitions = supcon_automaton->num_transitions();
+  } else if (f) {
+    const closed_loop cl = apply(costed, *f, convention::redistribute);
+    s.states = accessible_count(cl.loop);
+    s.transitions = accessible_transitions(cl.loop);
+  } else {
+    s.states = accessible_count(plant);
+    s.transitions = accessible_transitions(plant);
+  }
+  return s;
+}
+
+// μ(initial) and cumulative performance of the contenders both engines ran.
+std::vector<std::vector<std::string>> engine_comparison_rows(const paper_result& r) {
+  std::vector<std::vector<std::string>> rows;
+  for (const auto& e : r.enki->supervisors) {
+    const paper_supervisor& m = find_supervisor(r, e.key);
+    rows.push_back({e.name, f4(m.mu_initial), f4(e.mu_initial),
+                    f2(m.stats.cumulative_performance()), f2(e.stats.cumulative_performance()),
+                    fmt::format("{}/{}", m.stats.robots_lost, e.stats.robots_lost)});
+  }
+  return rows;
+}
+
+const std::vector<std::string> engine_comparison_header = {
+    "supervisor",       "μ(initial), simulator",      "μ(initial), Enki", "cumulative, simulator",
+    "cumulative, Enki", "robots lost, simulator/Enki"};
+
+std::string enki_timing_text(const paper_enki_result& e) {
+  std::string out;
+  for (const testbed_stage& st : e.bed.stages) {
+    const fleet_run& f = st.run;
+    const std::size_t n = st.stage == "identification" ? e.bed.id.missions : e.bed.ev.missions;
+    out += fmt::format(
+        "- wall time of the Enki {}{}: {:.2f} s for {} missions ({:.1f} ms each), {} control "
+        "steps, {:.0f} s of mission time ({:.0f}× real time), {} round trips with the DCM\n",
+        st.stage == "identification" ? "" : "evaluation of ", st.stage, f.seconds, n,
+        n ? 1e3 * f.seconds / static_cast<double>(n) : 0.0, f.control_steps, f.simulated_seconds,
+        f.seconds > 0 ? f.simulated_seconds / f.seconds : 0.0, f.requests);
+  }
+  out += fmt::format("- wall time of the test bed in all: {:.2f} s\n", e.bed.seconds);
+  return out;
+}
+
+std::string enki_report_section(const paper_result& r, bool figures_drawn) {
+  const paper_enki_result& e = *r.enki;
+  const testbed_result& b = e.bed;
+  std::string md = "## On physics: the Enki test bed\n\n";
+  md += fmt::format(
+      "The experiment again, with the abstract mission simulator replaced by robots in the "
+      "Enki 2D physics simulator (arena `{}`; docs/testbed.md in the musel sources): the "
+      "continuous control module turns sensor readings into the events of Table I and runs "
+      "the behaviour of every decision; the DES control module (`musel serve`'s library, on "
+      "loopback TCP) holds the supervisor and decides, every event and decision crossing the "
+      "wire as a JSON line. No event probability appears anywhere in the world: Π̃ is "
+      "identified from what the robots did. {} robots at once, one TCP session each.\n\n",
+      e.arena.generic_string(), e.robots);
+  md += "**Identification.** " + identification_summary(b.id, b.identify_seed) +
+        " The DCM drew the open plant's decisions uniformly.\n\n";
+  md += fmt::format(
+      "**Synthesis.** The paper's rule: μ(initial) {} after {} evaluations; the exact optimum: "
+      "{} after {} (certificate {:.3g}).\n\n",
+      f4(b.paper_rule.mu[b.id.plant.initial()]), b.paper_rule.iterations.size(), f4(e.mu_star),
+      b.optimal_rule.iterations.size(), b.optimal_rule.certificate);
+  md += fmt::format("**Table III on physics**: {} Enki missions under each supervisor\n\n",
+                    b.ev.missions);
+  md += md_table(table3_header(b.ev, e.supervisors), table3_rows(e.supervisors)) + "\n";
+  md +=
+      "Each supervisor was plugged into the running DCM with a `load` request (files in "
+      "enki-supervisors/), taken by the robots at their next mission; decisions were drawn by "
+      "the closed loop's identified costs (`--decide sample`). All contenders ran the same "
+      "missions (common random numbers: mission i's world comes from the seed and i). Data: "
+      "[enki-table3.csv](enki-table3.csv).\n\n";
+  md += figures_drawn ? "![Figure 5 on physics](enki-cumulative.png)\n\n" : "";
+  md += "Data: [enki-cumulative.csv](enki-cumulative.csv).\n\n";
+  md += fmt::format(
+      "{}The arena and evaluation mission {} under the optimum ({}, {:.0f} s, {} events): the "
+      "robot's path in black, the enemy's in red, where events happened as markers.\n\n",
+      figures_drawn ? "![The arena](enki-arena.png)\n\n" : "", b.snapshot.index,
+      to_string(b.snapshot.outcome), b.snapshot.duration, b.snapshot.events.size());
+  md += "**The two engines side by side** (μ from each engine's own identified costs):\n\n";
+  md += md_table(engine_comparison_header, engine_comparison_rows(r)) + "\n";
+  md += "**Conclusions on physics**\n\n";
+  for (const auto& c : e.conclusions) md += fmt::format("- {}\n", c);
+  md += "\n**How long it takes** (wall time, not reproducible)\n\n";
+  md += enki_timing_text(e) + "\n";
+  return md;
+}
+
 std::string build_report(const paper_result& r, const paper_options& o, bool figures_drawn,
                          const std::vector<std::string>& figure_notes) {
   std::string md;
@@ -639,7 +776,7 @@ std::string build_report(const paper_result& r, const paper_options& o, bool fig
       r.plant_states, r.plant_transitions, r.plant_events, r.controllable_events);
 
   md += "## Identification (the paper's Section III and Figure 4)\n\n";
-  md += identification_summary(r) + "\n\n";
+  md += identification_summary(r.id, r.identify_seed) + "\n\n";
   if (!r.id.history.empty()) {
     std::vector<std::vector<std::string>> rows;
     for (const entry_history& h : r.id.history)
@@ -663,7 +800,7 @@ std::string build_report(const paper_result& r, const paper_options& o, bool fig
       r.optimal_rule.certificate);
 
   md += fmt::format("## Table III: {} missions under each supervisor\n\n", r.ev.missions);
-  md += md_table(table3_header(r), table3_rows(r)) + "\n";
+  md += md_table(table3_header(r.ev, r.supervisors), table3_rows(r.supervisors)) + "\n";
   md +=
       "G is the null supervisor (the open plant), S1 and S2 the supcon supervisors of the "
       "paper's written specifications, S* the paper's rule, *optimal* the exact optimum and "
@@ -671,6 +808,8 @@ std::string build_report(const paper_result& r, const paper_options& o, bool fig
       "(common random numbers). Data: [table3.csv](table3.csv).\n\n";
   md += figures_drawn ? "![Figure 5](cumulative.png)\n\n" : "";
   md += "Data: [cumulative.csv](cumulative.csv) (cumulative performance after each mission).\n\n";
+
+  if (r.enki) md += enki_report_section(r, figures_drawn);
 
   const qlearning_options& lo = r.learning_options;
   md += "## Q-learning\n\n";
@@ -728,6 +867,17 @@ std::string build_report(const paper_result& r, const paper_options& o, bool fig
       {"*.gp", "the gnuplot scripts of the figures (`gnuplot cumulative.gp` redraws one)"},
       {"*.png", "the figures, each beside its CSV"}};
   for (const auto& [f, what] : files) md += fmt::format("| {} | {} |\n", f, what);
+  if (r.enki) {
+    const std::vector<std::pair<std::string, std::string>> enki_files = {
+        {"enki-table3.csv", "Table III on physics"},
+        {"enki-cumulative.csv", "Figure 5 on physics"},
+        {"enki-costs.csv", "the event costs identified from the Enki missions"},
+        {"enki-identification.csv", "convergence of tracked costs on physics"},
+        {"enki-traces.txt", "the identification missions' events, one mission per line"},
+        {"enki-arena.png", "the arena with a mission's trajectory"},
+        {"enki-supervisors/", "S1, S2, S* and the optimum as loaded into the DCM"}};
+    for (const auto& [f, what] : enki_files) md += fmt::format("| {} | {} |\n", f, what);
+  }
   md += "\n";
 
   md += "## Wall time (not reproducible)\n\n";
@@ -751,8 +901,12 @@ std::string table2_csv(const paper_result& r) {
 }
 
 std::string table3_csv(const paper_result& r) {
+  return table3_csv(r.supervisors);
+}
+
+std::string table3_csv(const std::vector<paper_supervisor>& supervisors) {
   std::string out = "item";
-  for (const auto& s : r.supervisors) out += fmt::format(",{}", csv_field(s.name));
+  for (const auto& s : supervisors) out += fmt::format(",{}", csv_field(s.name));
   out += '\n';
   const std::vector<std::pair<std::string, std::function<std::string(const paper_supervisor&)>>>
       items = {
@@ -784,7 +938,7 @@ std::string table3_csv(const paper_result& r) {
       };
   for (const auto& [item, cell] : items) {
     out += item;
-    for (const auto& s : r.supervisors) out += fmt::format(",{}", cell(s));
+    for (const auto& s : supervisors) out += fmt::format(",{}", cell(s));
     out += '\n';
   }
   return out;
@@ -802,12 +956,12 @@ std::string paper_tables_text(const paper_result& r) {
   std::string s;
   s += fmt::format("plant: {} states, {} transitions, {} events ({} controllable)\n",
                    r.plant_states, r.plant_transitions, r.plant_events, r.controllable_events);
-  s += "identification: " + identification_summary(r) + "\n\n";
+  s += "identification: " + identification_summary(r.id, r.identify_seed) + "\n\n";
   s += "Table II: μ^k at the initial state by iteration\n";
   s += text_table(table2_header(), table2_rows(r)) + "\n";
   s +=
       fmt::format("Table III: {} missions per supervisor (common random numbers)\n", r.ev.missions);
-  s += text_table(table3_header(r), table3_rows(r)) + "\n";
+  s += text_table(table3_header(r.ev, r.supervisors), table3_rows(r.supervisors)) + "\n";
   s += fmt::format(
       "Q-learning: {} missions, seed {}; within {}% of μ* = {} after {} missions "
       "(for good from {})\n",
@@ -822,6 +976,18 @@ std::string paper_tables_text(const paper_result& r) {
   }
   s += "Conclusions\n";
   for (const auto& c : r.conclusions) s += fmt::format("- {}\n", c);
+  if (r.enki) {
+    const paper_enki_result& e = *r.enki;
+    s += fmt::format("\nOn physics (Enki arena {}, DCM over TCP)\n", e.arena.generic_string());
+    s += "identification: " + identification_summary(e.bed.id, e.bed.identify_seed) + "\n";
+    s += fmt::format("Table III on physics: {} Enki missions per supervisor\n", e.bed.ev.missions);
+    s += text_table(table3_header(e.bed.ev, e.supervisors), table3_rows(e.supervisors)) + "\n";
+    s += "The two engines side by side\n";
+    s += text_table(engine_comparison_header, engine_comparison_rows(r)) + "\n";
+    s += "Conclusions on physics\n";
+    for (const auto& c : e.conclusions) s += fmt::format("- {}\n", c);
+    s += enki_timing_text(e);
+  }
   return s;
 }
 
@@ -975,6 +1141,41 @@ paper_result run_paper(const paper_options& o) {
     r.supervisors.push_back(std::move(s));
   }
 
+  if (o.engine == paper_engine::enki) {
+    const auto t = clock_type::now();
+    paper_enki_result e;
+    e.arena = o.arena.empty() ? dir / "arena.yaml" : o.arena;
+    e.robots = std::max<std::size_t>(1, o.threads);
+    const arena_scenario world = read_arena_scenario(e.arena);
+    testbed_options to;
+    to.identify_missions = o.identify_missions;
+    to.evaluate_missions = o.evaluate_missions;
+    to.seed = o.seed;
+    to.theta = o.theta;
+    to.robots = e.robots;
+    to.snapshot_mission = o.snapshot_mission;
+    if (!o.out.empty()) to.supervisor_dir = o.out / "enki-supervisors";
+    to.on_progress = [&](const testbed_progress& p) { progress(p.stage, p.done, p.total); };
+    e.bed = run_testbed(world, plant, s1.supervisor, s2.supervisor, to);
+    const automaton& ec = e.bed.id.plant;
+    const std::vector<mission_statistics>& rows = e.bed.ev.rows;
+    e.supervisors = {
+        contender_row("null", rows[0], plant, ec, nullptr, nullptr),
+        contender_row("S1", rows[1], plant, ec, &s1.supervisor, nullptr),
+        contender_row("S2", rows[2], plant, ec, &s2.supervisor, nullptr),
+        contender_row("S*", rows[3], plant, ec, nullptr, &e.bed.paper_rule.policy),
+        contender_row("optimal", rows[4], plant, ec, nullptr, &e.bed.optimal_rule.policy)};
+    e.mu_star = e.bed.optimal_rule.mu[ec.initial()];
+    e.conclusions = measure_conclusions(e.supervisors, e.bed.paper_rule, e.bed.optimal_rule,
+                                        e.bed.id, e.bed.ev.missions, e.optimum_is_best);
+    if (!o.out.empty())
+      for (const std::string& f : e.bed.supervisor_files)
+        r.files.push_back(
+            std::filesystem::relative(std::filesystem::path(f), o.out).generic_string());
+    r.enki = std::move(e);
+    timed("the Enki test bed", seconds_since(t));
+  }
+
   r.table4 = build_table4(r, identify_seconds, synth_seconds);
   r.conclusions = build_conclusions(r);
 
@@ -996,10 +1197,25 @@ paper_result run_paper(const paper_options& o) {
     write("qlearning.csv", learning_curve_csv(r.learning));
     write("identification.csv", history_csv(r.id));
     write("costs.csv", to_costs_csv(r.id.plant));
-    const std::vector<std::pair<std::string, std::string>> figures = {
+    std::vector<std::pair<std::string, std::string>> figures = {
         {"identification", identification_gp(r)},
-        {"cumulative", cumulative_gp(r)},
+        {"cumulative", cumulative_gp(r.ev, r.supervisors, "cumulative", "")},
         {"qlearning", qlearning_gp(r)}};
+    if (r.enki) {
+      const testbed_result& b = r.enki->bed;
+      write("enki-table3.csv", table3_csv(r.enki->supervisors));
+      write("enki-cumulative.csv", cumulative_csv(b.ev));
+      write("enki-costs.csv", to_costs_csv(b.id.plant));
+      write("enki-identification.csv", history_csv(b.id));
+      write("enki-traces.txt",
+            fmt::format("# The identification missions of the Enki test bed (musel paper --engine "
+                        "enki --seed {}): seed {}, {} missions, open plant, decisions drawn "
+                        "uniformly by the DCM. One mission per line (docs/identify.md).\n",
+                        r.seed, b.identify_seed, b.identify_traces.size()) +
+                to_trace_text(b.identify_traces));
+      figures.emplace_back("enki-cumulative", cumulative_gp(b.ev, r.enki->supervisors,
+                                                            "enki-cumulative", "Enki test bed"));
+    }
     for (const auto& [stem, script] : figures) write(stem + ".gp", script);
 
     if (o.figures) {
@@ -1034,6 +1250,17 @@ paper_result run_paper(const paper_options& o) {
           r.warnings.push_back(w);
           figure_notes.push_back(w);
         }
+        if (r.enki) {
+          try {
+            write_snapshot_png(read_arena_scenario(r.enki->arena), r.enki->bed.snapshot,
+                               o.out / "enki-arena.png", program->string());
+            r.files.push_back("enki-arena.png");
+          } catch (const std::exception& ex) {
+            all = false;
+            r.warnings.push_back(fmt::format("the arena picture was not drawn: {}", ex.what()));
+            figure_notes.push_back(r.warnings.back());
+          }
+        }
         figures_drawn = all;
       }
     } else {
@@ -1051,6 +1278,7 @@ paper_result run_paper(const paper_options& o) {
                                           "Q-learning",
                                           "evaluation of G, S1, S2, S*, optimal",
                                           "evaluation of Q-learning's greedy policy",
+                                          "the Enki test bed",
                                           "writing the files and figures"};
   auto rank = [&](const paper_stage_time& t) {
     return std::find(order.begin(), order.end(), t.stage) - order.begin();

@@ -15,6 +15,7 @@
 #include "musel/learn/qlearning.hpp"
 #include "musel/sim/evaluate.hpp"
 #include "musel/synth/synthesize.hpp"
+#include "musel/testbed/testbed.hpp"
 
 namespace musel {
 
@@ -28,6 +29,13 @@ struct paper_progress {
 /// The Q-learning settings of the paper run: qlearning_options' defaults with 20000 missions
 /// and a checkpoint every 100.
 qlearning_options paper_learning_defaults();
+
+/// Where the missions of the experiment run: the mission simulator only, or also the
+/// physical test bed (Enki robots against the DCM over TCP, docs/testbed.md).
+enum class paper_engine { simulator, enki };
+/// "simulator" or "enki"; parse_paper_engine throws model_error on other names.
+std::string to_string(paper_engine e);
+paper_engine parse_paper_engine(const std::string& name);
 
 struct paper_options {
   /// The scenario folder: plant.yaml, scenario.yaml, spec-s1.yaml and spec-s2.yaml.
@@ -52,6 +60,13 @@ struct paper_options {
   std::size_t threads = 2;
   /// Progress; calls are serialised (they may come from worker threads).
   std::function<void(const paper_progress&)> on_progress;
+  /// enki: the experiment is repeated on physics (identification, synthesis, Table III and
+  /// Figure 5 from Enki missions through the DCM over TCP) and reported beside the simulator's.
+  paper_engine engine = paper_engine::simulator;
+  /// The arena scenario of the test bed (empty: robot_dir / "arena.yaml").
+  std::filesystem::path arena;
+  /// The mission of the optimum's evaluation drawn in the arena picture.
+  std::size_t snapshot_mission = 0;
 };
 
 /// One contender of Table III.
@@ -79,6 +94,19 @@ struct paper_stage_time {
   double seconds = 0.0;
 };
 
+/// The experiment on physics (paper_engine::enki).
+struct paper_enki_result {
+  std::filesystem::path arena;
+  std::size_t robots = 0;  ///< robots at once (paper_options::threads)
+  testbed_result bed;
+  /// G, S1, S2, S*, optimal, with their Table III rows from the Enki missions and μ from the
+  /// costs identified on physics.
+  std::vector<paper_supervisor> supervisors;
+  double mu_star = 0.0;
+  bool optimum_is_best = false;  ///< μ of the optimum ≥ every other contender's (1e-9)
+  std::vector<std::string> conclusions;
+};
+
 struct paper_result {
   std::uint64_t seed = 0, identify_seed = 0, learning_seed = 0;
   std::filesystem::path robot_dir;
@@ -102,7 +130,8 @@ struct paper_result {
   std::vector<std::string> warnings;  ///< for example gnuplot missing
   std::vector<paper_stage_time> times;
   double seconds = 0.0;
-  std::string report;  ///< report.md
+  std::string report;                     ///< report.md
+  std::optional<paper_enki_result> enki;  ///< with paper_engine::enki
 };
 
 /// Runs everything. Throws parse_error or model_error for unreadable or invalid inputs (an
@@ -119,6 +148,7 @@ std::string paper_tables_text(const paper_result& r);
 /// The CSVs run_paper writes.
 std::string table2_csv(const paper_result& r);  ///< k,paper,optimal
 std::string table3_csv(const paper_result& r);  ///< item,<contender>...
+std::string table3_csv(const std::vector<paper_supervisor>& supervisors);
 std::string table4_csv(const paper_result& r);  ///< item,q_learning,mu_selection
 
 }  // namespace musel
