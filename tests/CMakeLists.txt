@@ -57,3 +57,12 @@ musel_add_test(test_paper test_paper.cpp)
 musel_add_test(test_dcm test_dcm.cpp)
 musel_add_test(test_enki test_enki.cpp)
 musel_add_test(test_testbed test_testbed.cpp)
+
+# The DCM and the robot as two processes on loopback, killed DCM included (tests/loopback/).
+if(TARGET musel_cli)
+  add_test(NAME loopback_serve_and_robot
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/loopback/serve_and_robot.sh
+                   $<TARGET_FILE:musel_cli> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/loopback-scratch)
+  set_tests_properties(loopback_serve_and_robot PROPERTIES TIMEOUT 180)
+endif()

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "musel/dcm/client.hpp"
@@ -116,6 +117,30 @@ TEST(Testbed, AServerThatIsNotThereIsDcmUnavailable) {
   o.port = port;
   o.missions = 2;
   EXPECT_THROW(run_fleet(arena(), o), dcm_unavailable);
+}
+
+TEST(Testbed, ARobotBetweenEventsNoticesTheDcmGoingAwayWithinASecond) {
+  // The server stops while the robot drives between events: it learns of it by probing the
+  // connection, not at its next event; the motors stop and the events so far are kept.
+  dcm_server server(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+  server.start();
+  tcp_link link("127.0.0.1", server.port());
+  const arena_runner runner(arena());
+  std::size_t stopped_at = 0;
+  arena_run_options o;
+  o.on_step = [&](const arena_frame& f) {
+    if (stopped_at == 0 && f.time >= 3.0) {
+      stopped_at = static_cast<std::size_t>(std::lround(f.time * arena().control_rate));
+      server.stop();
+    }
+  };
+  const arena_mission m = runner.run_mission(link, 0, 4, o);
+  ASSERT_GT(stopped_at, 0u);
+  EXPECT_TRUE(m.dcm_lost);
+  EXPECT_LE(m.control_steps, stopped_at + static_cast<std::size_t>(arena().control_rate) + 1);
+  ASSERT_FALSE(m.events.empty());
+  EXPECT_EQ(m.events.front(), "start_mission");
+  EXPECT_FALSE(link.probe());
 }
 
 TEST(Testbed, TheExperimentOnPhysicsInMiniature) {

@@ -149,9 +149,9 @@ void run_robot(const robot_args& a) {
     if (m.dcm_lost) {
       ++lost_dcm;
       std::cerr << fmt::format(
-          "musel robot: the DCM went away during mission {} after {} events: motors stopped, "
-          "the trace so far is kept\n",
-          i, m.events.size());
+          "musel robot: the DCM went away during mission {} after {} events ({}): motors "
+          "stopped, the trace so far is kept\n",
+          i, m.events.size(), m.dcm_message);
       gave_up = true;
       for (std::size_t attempt = 1; attempt <= a.reconnect && gave_up; ++attempt) {
         std::this_thread::sleep_for(std::chrono::milliseconds(200 * attempt));

@@ -3,6 +3,11 @@
 // and the aborted handler is run before returning, so no handler outlives its operation.
 #include "musel/dcm/client.hpp"
 
+#include <poll.h>
+#include <sys/socket.h>
+
+#include <cerrno>
+
 #include <fmt/format.h>
 
 #include <asio.hpp>
@@ -152,6 +157,22 @@ const std::string& tcp_link::greeting() const noexcept {
 
 std::uint64_t tcp_link::session() const noexcept {
   return impl_->session;
+}
+
+bool tcp_link::probe() {
+  if (!impl_->open) return false;
+  pollfd p{};
+  p.fd = impl_->socket.native_handle();
+  p.events = POLLIN | POLLRDHUP;
+  if (::poll(&p, 1, 0) < 0) return true;  // EINTR and the like: no news
+  bool gone = (p.revents & (POLLHUP | POLLERR | POLLRDHUP | POLLNVAL)) != 0;
+  if (!gone && (p.revents & POLLIN)) {
+    char c;
+    const ssize_t n = ::recv(p.fd, &c, 1, MSG_PEEK | MSG_DONTWAIT);
+    gone = n == 0 || (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR);
+  }
+  if (gone) impl_->drop();
+  return !gone;
 }
 
 bool tcp_link::connected() const noexcept {

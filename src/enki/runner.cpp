@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <thread>
 
 #include "musel/error.hpp"
@@ -244,6 +245,8 @@ struct mission_loop {
     const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
         std::chrono::duration<double>(s.control_period()));
     auto wake = std::chrono::steady_clock::now();
+    const std::size_t probe_steps =
+        std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(s.control_rate)));
 
     report(ev.start_mission);
     set_mode(mode::searching);
@@ -258,6 +261,10 @@ struct mission_loop {
       }
       world.step();
       ++m.control_steps;
+      // Between events the robot hears nothing from the DCM: look once per second of mission
+      // time whether it is still there, so that a lost DCM stops the motors at once.
+      if (m.control_steps % probe_steps == 0 && !link.probe())
+        throw dcm_unavailable("the connection to the DCM was closed");
       if (options.record_trajectory) {
         m.trajectory.push_back(world.robot());
         m.enemy_trajectory.push_back(world.enemy());

@@ -40,6 +40,9 @@ class tcp_link final : public dcm_link {
   dcm_reply reset(std::uint64_t seed) override;
   dcm_reply report(std::string_view event, std::span<const std::string> offered = {}) override;
   dcm_reply decide(std::span<const std::string> offered = {}) override;
+  /// Polls the socket without blocking: false (and the link closed) when the server has
+  /// closed the connection or it failed.
+  bool probe() override;
 
   /// The server's hello line of this connection, and the session number in it.
   const std::string& greeting() const noexcept;

@@ -55,6 +55,10 @@ class dcm_link {
   virtual dcm_reply report(std::string_view event, std::span<const std::string> offered = {}) = 0;
   /// Asks again for a decision at the current state, without an event (after waiting).
   virtual dcm_reply decide(std::span<const std::string> offered = {}) = 0;
+  /// Whether the DCM is still there, without waiting: false once the link knows the DCM is
+  /// gone (a closed connection). The robot asks between events, so that it stops when the
+  /// DCM goes away, not at its next event, which may be minutes later. Never throws.
+  virtual bool probe() { return true; }
 };
 
 }  // namespace musel
