@@ -6,6 +6,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/error.hpp"
 #include "musel/report/paper.hpp"
 
 namespace musel::cli {
@@ -159,7 +160,11 @@ void run_paper_command(const paper_args& a) {
   o.threads = a.threads;
   o.figures = !a.no_figures;
   o.learning.missions = a.learn_missions;
-  o.engine = parse_paper_engine(a.engine);
+  try {
+    o.engine = parse_paper_engine(a.engine);
+  } catch (const model_error& e) {
+    throw usage_error(fmt::format("--engine: {}", e.what()));
+  }
   if (a.arena) {
     if (o.engine != paper_engine::enki) throw usage_error("--arena needs --engine enki");
     o.arena = *a.arena;

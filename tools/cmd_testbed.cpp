@@ -116,7 +116,13 @@ void run_robot(const robot_args& a) {
     lo.timeout = std::chrono::milliseconds(static_cast<long long>(a.timeout * 1000.0));
     return std::make_unique<tcp_link>(host, port, lo);
   };
-  std::unique_ptr<tcp_link> link = connect();
+  std::unique_ptr<tcp_link> link;
+  try {
+    link = connect();
+  } catch (const dcm_unavailable& e) {
+    throw dcm_unavailable(fmt::format(
+        "{} (is a DCM running there? start one with musel serve --model MODEL)", e.what()));
+  }
   if (!a.common.quiet)
     std::cerr << fmt::format("musel robot: connected to the DCM at {}:{}, session {}\n", host, port,
                              link->session());

@@ -1,0 +1,1 @@
+paper --arena examples/robot/arena.yaml

@@ -1,0 +1,1 @@
+robot --scenario examples/robot/arena.yaml --connect localhost
