@@ -18,9 +18,10 @@ $(BUILD)/CMakeCache.txt:
 build: setup $(BUILD)/CMakeCache.txt
 	cmake --build $(BUILD) -j $(JOBS)
 
-## The main job: the paper's experiment on the shipped robot scenario (docs/paper.md).
+## The main job: the paper's experiment on the shipped robot scenario, on the mission
+## simulator and on physics (docs/paper.md, docs/testbed.md).
 run: build
-	$(BUILD)/tools/musel paper --out out/paper
+	$(BUILD)/tools/musel paper --engine enki --out out/paper
 
 ## Every test, through ctest.
 test: build
