@@ -216,7 +216,6 @@ TEST(paper, the_enki_engine_adds_the_experiment_on_physics_and_reproduces) {
     o.identify_missions = 120;
     o.evaluate_missions = 16;
     o.learning.missions = 400;
-    o.snapshot_mission = 2;
     o.threads = threads;
     return run_paper(o);
   };
@@ -248,7 +247,10 @@ TEST(paper, the_enki_engine_adds_the_experiment_on_physics_and_reproduces) {
     EXPECT_NE(a.report.find("](enki-arena.png)"), std::string::npos);
     EXPECT_NE(a.report.find("](enki-cumulative.png)"), std::string::npos);
   }
-  EXPECT_EQ(a.enki->bed.snapshot.index, 2u);
+  // The picture shows the optimum's longest returned mission, run again with its trajectory.
+  EXPECT_EQ(a.enki->bed.snapshot.outcome, mission_outcome::returned);
+  EXPECT_EQ(a.enki->bed.snapshot.index, b.enki->bed.snapshot.index);
+  EXPECT_FALSE(a.enki->bed.snapshot.trajectory.empty());
   EXPECT_EQ(a.enki->bed.id.missions, 120u);
   EXPECT_TRUE(a.enki->optimum_is_best);
   // The traces file reads back as the identification's missions.

@@ -166,6 +166,35 @@ class supervisor_folder {
   bool temporary_ = false;
 };
 
+// Runs the snapshot mission of the optimum's evaluation again, with its trajectory: the same
+// seed and index give the same mission, which is checked event for event.
+arena_mission replay_for_snapshot(const arena_scenario& world, std::uint16_t port,
+                                  const fleet_run& run, const testbed_options& o) {
+  std::size_t k = 0;
+  if (o.snapshot_mission) {
+    k = *o.snapshot_mission;
+  } else {
+    std::size_t most = 0;
+    for (std::size_t i = 0; i < run.missions.size(); ++i) {
+      const arena_mission& m = run.missions[i];
+      if (m.outcome == mission_outcome::returned && m.events.size() > most) {
+        most = m.events.size();
+        k = i;
+      }
+    }
+  }
+  tcp_link link("127.0.0.1", port);
+  arena_run_options ro;
+  ro.record_trajectory = true;
+  arena_mission m = arena_runner(world).run_mission(link, k, o.seed, ro);
+  if (m.events != run.missions[k].events)
+    throw model_error(fmt::format(
+        "test bed: evaluation mission {} under the optimum did not repeat when run again for "
+        "the snapshot ({} events against {}): the missions are not deterministic",
+        k, m.events.size(), run.missions[k].events.size()));
+  return m;
+}
+
 }  // namespace
 
 testbed_result run_testbed(const arena_scenario& world, const automaton& plant, const automaton& s1,
@@ -173,10 +202,10 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
   const auto t_all = clock_type::now();
   if (o.identify_missions == 0 || o.evaluate_missions == 0)
     throw model_error("test bed: the identification and the evaluation need at least one mission");
-  if (o.snapshot_mission >= o.evaluate_missions)
+  if (o.snapshot_mission && *o.snapshot_mission >= o.evaluate_missions)
     throw model_error(
         fmt::format("test bed: snapshot mission {} is not among the {} evaluation missions",
-                    o.snapshot_mission, o.evaluate_missions));
+                    *o.snapshot_mission, o.evaluate_missions));
   auto progress = [&](const std::string& stage, std::size_t done = 0, std::size_t total = 0) {
     if (o.on_progress) o.on_progress(testbed_progress{stage, done, total});
   };
@@ -271,7 +300,6 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
     fo.missions = o.evaluate_missions;
     fo.seed = o.seed;
     fo.robots = o.robots;
-    if (e.name == "optimal") fo.trajectory_of = o.snapshot_mission;
     fo.on_progress = [&](std::size_t d, std::size_t t) { progress(stage, d, t); };
     fleet_run run = run_fleet(world, fo);
     mission_statistics row =
@@ -280,7 +308,7 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
                            : measure(costed).mu[costed.initial()];
     r.ev.rows.push_back(std::move(row));
     r.ev.seconds += run.seconds;
-    if (fo.trajectory_of) r.snapshot = run.missions[o.snapshot_mission];
+    if (e.name == "optimal") r.snapshot = replay_for_snapshot(world, server.port(), run, o);
     r.stages.push_back(keep_figures(e.name, std::move(run)));
   }
   server.stop();

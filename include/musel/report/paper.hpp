@@ -65,8 +65,9 @@ struct paper_options {
   paper_engine engine = paper_engine::simulator;
   /// The arena scenario of the test bed (empty: robot_dir / "arena.yaml").
   std::filesystem::path arena;
-  /// The mission of the optimum's evaluation drawn in the arena picture.
-  std::size_t snapshot_mission = 0;
+  /// The mission of the optimum's evaluation drawn in the arena picture (none: the returned
+  /// mission with the most events).
+  std::optional<std::size_t> snapshot_mission;
 };
 
 /// One contender of Table III.

@@ -77,8 +77,11 @@ struct testbed_options {
   /// Where the supervisors handed to the DCM are written (s1.yaml, s2.yaml, s-star.json,
   /// optimal.json, as a robot would load them); empty: a temporary folder, removed after.
   std::filesystem::path supervisor_dir;
-  /// The evaluation mission whose trajectory is kept (under the optimum) for the snapshot.
-  std::size_t snapshot_mission = 0;
+  /// The evaluation mission drawn in the snapshot, under the optimum; none: the returned
+  /// mission with the most events (the first such; the first mission if none returned).
+  /// It is run again with its trajectory recorded once the evaluation is over, and must
+  /// repeat its evaluation run event for event.
+  std::optional<std::size_t> snapshot_mission;
   std::function<void(const testbed_progress&)> on_progress;
 };
 
