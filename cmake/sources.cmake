@@ -10,6 +10,7 @@ set(MUSEL_SOURCES
   src/measure/monte_carlo.cpp
   src/generate/generate.cpp
   src/io/model_yaml.cpp
+  src/io/yaml_fields.cpp
   src/io/costs_csv.cpp
   src/io/plant.cpp
   src/io/write.cpp

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "io/yaml_fields.hpp"
 #include "musel/error.hpp"
 
 namespace musel {
@@ -152,18 +153,13 @@ void validate(const arena_scenario& s) {
 
 namespace {
 
-class arena_reader {
+class arena_reader : detail::yaml_fields {
  public:
-  explicit arena_reader(std::string source) : source_(std::move(source)) {}
+  explicit arena_reader(std::string source)
+      : yaml_fields(std::move(source), "the arena scenario"), source_(this->source()) {}
 
   arena_scenario read(const std::string& text) {
-    YAML::Node doc;
-    try {
-      doc = YAML::Load(text);
-    } catch (const YAML::Exception& e) {
-      throw parse_error(diagnostic{source_, e.mark.is_null() ? 0 : e.mark.line + 1,
-                                   e.mark.is_null() ? 0 : e.mark.column + 1, e.msg});
-    }
+    const YAML::Node doc = load(text);
     arena_scenario s;
     s.source = source_;
     if (!doc.IsMap()) fail(doc, "an arena scenario is a map (musel-arena: 1, name, arena, ...)");
@@ -239,74 +235,6 @@ class arena_reader {
   }
 
  private:
-  using handler = std::function<void(const YAML::Node&)>;
-  struct entry {
-    std::string key;
-    handler on;
-  };
-
-  [[noreturn]] void fail(const YAML::Node& n, const std::string& message) const {
-    const YAML::Mark m = n.Mark();
-    throw parse_error(
-        diagnostic{source_, m.is_null() ? 1 : m.line + 1, m.is_null() ? 1 : m.column + 1, message});
-  }
-
-  void map(const YAML::Node& node, const std::string& where, const std::vector<entry>& entries) {
-    if (!node.IsMap())
-      fail(node, fmt::format("'{}' must be a map", where.empty() ? "the arena scenario" : where));
-    std::vector<std::string> keys;
-    for (const auto& e : entries) keys.push_back(e.key);
-    std::vector<std::string> seen;
-    for (const auto& kv : node) {
-      if (!kv.first.IsScalar()) fail(kv.first, "a key must be a plain name");
-      const std::string key = kv.first.Scalar();
-      if (std::find(seen.begin(), seen.end(), key) != seen.end())
-        fail(kv.first, fmt::format("duplicate key '{}'", key));
-      seen.push_back(key);
-      auto it = std::find_if(entries.begin(), entries.end(),
-                             [&](const entry& e) { return e.key == key; });
-      if (it == entries.end()) {
-        fail(kv.first,
-             fmt::format("unknown key '{}'{}{}", key, where.empty() ? "" : " in '" + where + "'",
-                         did_you_mean(key, keys)));
-      }
-      it->on(kv.second);
-    }
-  }
-
-  std::string scalar(const YAML::Node& n, const std::string& what) const {
-    if (!n.IsScalar()) fail(n, fmt::format("{} must be a single value", what));
-    return n.Scalar();
-  }
-
-  double number(const YAML::Node& n, const std::string& what) const {
-    const std::string text = scalar(n, what);
-    double v = 0.0;
-    const char* b = text.data();
-    const char* e = b + text.size();
-    auto [p, ec] = std::from_chars(b, e, v);
-    if (ec != std::errc() || p != e || !std::isfinite(v))
-      fail(n, fmt::format("{} must be a number, got {}", what, quote_for_message(text)));
-    return v;
-  }
-
-  long long integer(const YAML::Node& n, const std::string& what) const {
-    const std::string text = scalar(n, what);
-    long long v = 0;
-    auto [p, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-    if (ec != std::errc() || p != text.data() + text.size())
-      fail(n, fmt::format("{} must be a whole number, got {}", what, quote_for_message(text)));
-    return v;
-  }
-
-  handler rate(double& out, std::string what) {
-    return [this, &out, what](const YAML::Node& n) {
-      const double v = number(n, what);
-      if (v < 0.0) fail(n, fmt::format("{} must be >= 0, got {}", what, v));
-      out = v;
-    };
-  }
-
   handler positive(double& out, std::string what) {
     return [this, &out, what](const YAML::Node& n) {
       const double v = number(n, what);
@@ -480,39 +408,7 @@ class arena_reader {
          {"contact", rate(f.contact, "fight.contact")}});
   }
 
-  void read_events(const YAML::Node& node, scenario_events& ev) {
-    std::vector<entry> entries;
-    auto add = [&](const char* key, std::string& field) {
-      entries.push_back({key, [this, &field, key](const YAML::Node& n) {
-                           field = scalar(n, fmt::format("events.{}", key));
-                           if (field.empty()) fail(n, fmt::format("events.{} is empty", key));
-                         }});
-    };
-    add("start_mission", ev.start_mission);
-    add("search", ev.search);
-    add("find_blue_unit", ev.find_blue_unit);
-    add("find_pink_unit", ev.find_pink_unit);
-    add("find_enemy", ev.find_enemy);
-    add("proceed_to_supply", ev.proceed_to_supply);
-    add("ignore_unit", ev.ignore_unit);
-    add("fight_enemy", ev.fight_enemy);
-    add("avoid_enemy", ev.avoid_enemy);
-    add("finish_supply", ev.finish_supply);
-    add("fail_supply", ev.fail_supply);
-    add("win_fight", ev.win_fight);
-    add("lose_fight", ev.lose_fight);
-    add("battery_medium", ev.battery_medium);
-    add("battery_low", ev.battery_low);
-    add("battery_dead", ev.battery_dead);
-    add("gripper_fault", ev.gripper_fault);
-    add("abort_mission", ev.abort_mission);
-    add("return_to_base", ev.return_to_base);
-    add("ignore_anomaly", ev.ignore_anomaly);
-    add("return_successfully", ev.return_successfully);
-    map(node, "events", entries);
-  }
-
-  std::string source_;
+  const std::string& source_;
 };
 
 }  // namespace
@@ -522,11 +418,7 @@ arena_scenario parse_arena_scenario_yaml(const std::string& text, const std::str
 }
 
 arena_scenario read_arena_scenario(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw parse_error(diagnostic{file.string(), 0, 0, "cannot open the arena file"});
-  std::ostringstream text;
-  text << in.rdbuf();
-  return parse_arena_scenario_yaml(text.str(), file.string());
+  return parse_arena_scenario_yaml(detail::read_text_file(file, "the arena file"), file.string());
 }
 
 }  // namespace musel
