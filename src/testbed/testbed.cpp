@@ -209,6 +209,18 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
   auto progress = [&](const std::string& stage, std::size_t done = 0, std::size_t total = 0) {
     if (o.on_progress) o.on_progress(testbed_progress{stage, done, total});
   };
+  // One batch of missions against the DCM at `port`, its progress reported as `stage`.
+  auto fleet_stage = [&](const std::string& stage, std::uint16_t port, std::size_t missions,
+                         std::uint64_t seed) {
+    progress(stage);
+    fleet_options fo;
+    fo.port = port;
+    fo.missions = missions;
+    fo.seed = seed;
+    fo.robots = o.robots;
+    fo.on_progress = [&](std::size_t d, std::size_t t) { progress(stage, d, t); };
+    return run_fleet(world, fo);
+  };
   testbed_result r;
   r.seed = o.seed;
   r.identify_seed = o.seed + 1;
@@ -220,16 +232,9 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
     c.decide = decide_mode::uniform;
     dcm_server server(std::move(c));
     server.start();
-    const std::string stage =
-        fmt::format("enki identification: {} open-plant missions", o.identify_missions);
-    progress(stage);
-    fleet_options fo;
-    fo.port = server.port();
-    fo.missions = o.identify_missions;
-    fo.seed = r.identify_seed;
-    fo.robots = o.robots;
-    fo.on_progress = [&](std::size_t d, std::size_t t) { progress(stage, d, t); };
-    fleet_run run = run_fleet(world, fo);
+    fleet_run run =
+        fleet_stage(fmt::format("enki identification: {} open-plant missions", o.identify_missions),
+                    server.port(), o.identify_missions, r.identify_seed);
     server.stop();
     r.identify_traces = fleet_traces(run);
     identify_options io;
@@ -292,16 +297,9 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
                                                         : std::string("no valid reply")));
       r.supervisor_files.push_back(file.string());
     }
-    const std::string stage =
-        fmt::format("enki evaluation: {} over {} missions", e.name, o.evaluate_missions);
-    progress(stage);
-    fleet_options fo;
-    fo.port = server.port();
-    fo.missions = o.evaluate_missions;
-    fo.seed = o.seed;
-    fo.robots = o.robots;
-    fo.on_progress = [&](std::size_t d, std::size_t t) { progress(stage, d, t); };
-    fleet_run run = run_fleet(world, fo);
+    fleet_run run = fleet_stage(
+        fmt::format("enki evaluation: {} over {} missions", e.name, o.evaluate_missions),
+        server.port(), o.evaluate_missions, o.seed);
     mission_statistics row =
         summarize_missions(plant, world.events, fleet_named_missions(run), e.name);
     row.mu_initial = e.sup ? closed_loop_mu_initial(costed, *e.sup, convention::redistribute)
