@@ -797,26 +797,25 @@ TEST(dcm_tcp, stop_after_sessions_ends_the_server_by_itself) {
             log.end());
 }
 
-TEST(dcm_tcp, loopback_round_trips_take_microseconds) {
+TEST(dcm_tcp, ten_thousand_round_trips_over_loopback_are_all_answered_in_order) {
+  // Their speed is bench_testbed's (bench/README.md); here every one must be answered, in
+  // order, with the state it leads to.
   dcm_server srv(config(decide_mode::sample), {.port = 0});
   srv.start();
   tcp_link robot("127.0.0.1", srv.port(), quick());
   robot.reset(1);
   robot.report("start_mission");
   const int n = 10000;
-  const auto t0 = std::chrono::steady_clock::now();
   for (int i = 0; i < n / 2; ++i) {
-    ASSERT_TRUE(robot.report("find_enemy").ok);
-    ASSERT_TRUE(robot.report("avoid_enemy").ok);
+    const dcm_reply a = robot.report("find_enemy");
+    ASSERT_TRUE(a.ok);
+    ASSERT_TRUE(a.decision);
+    ASSERT_EQ(a.state_name.rfind("enemy_found", 0), 0u) << a.state_name;
+    const dcm_reply b = robot.report("avoid_enemy");
+    ASSERT_TRUE(b.ok);
+    ASSERT_EQ(b.state_name.rfind("searching", 0), 0u) << b.state_name;
   }
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const double micros = seconds / n * 1e6;
-  RecordProperty("round_trip_us", std::to_string(micros));
-  std::printf("[ measured ] %d event round trips over loopback: %.3f s, %.1f us each\n", n, seconds,
-              micros);
-  // Nagle with delayed ACKs would make this ~40 ms; a loaded two-core machine stays far below.
-  EXPECT_LT(micros, 2000.0);
+  EXPECT_EQ(srv.model().stats().counts.events, static_cast<std::uint64_t>(n + 1));
 }
 
 TEST(dcm_cli, musel_serve_listens_answers_and_exits_after_its_sessions) {

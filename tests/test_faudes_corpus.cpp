@@ -36,8 +36,17 @@ const json& expected() {
   return j;
 }
 
+// Without the corpus (a checkout without ../shared) the parameterised tests have no
+// parameters and FaudesCorpus.IsThere fails, naming where it looked: a test failure rather
+// than a crash of test discovery, which would fail the build.
+bool corpus_present() {
+  std::error_code ec;
+  return fs::is_directory(corpus / "gen", ec) && fs::exists(corpus / "expected.json", ec);
+}
+
 std::vector<std::string> gen_files() {
   std::vector<std::string> names;
+  if (!corpus_present()) return names;
   for (const auto& entry : fs::directory_iterator(corpus / "gen"))
     if (entry.path().extension() == ".gen") names.push_back(entry.path().filename().string());
   std::sort(names.begin(), names.end());
@@ -46,6 +55,7 @@ std::vector<std::string> gen_files() {
 
 std::vector<std::string> case_names() {
   std::vector<std::string> names;
+  if (!corpus_present()) return names;
   for (const auto& c : expected()["cases"]) names.push_back(c["name"]);
   return names;
 }
@@ -146,6 +156,11 @@ structure structure_of(const automaton& g) {
 
 class FaudesFile : public testing::TestWithParam<std::string> {};
 
+TEST(FaudesCorpus, IsThere) {
+  EXPECT_TRUE(corpus_present()) << "the libFAUDES corpus is not at " << corpus
+                                << " (configure with -DMUSEL_SHARED_DIR=<the shared/ folder>)";
+}
+
 TEST(FaudesCorpus, EveryFileHasExpectedFigures) {
   const auto files = gen_files();
   ASSERT_EQ(files.size(), 40u);
@@ -228,6 +243,7 @@ TEST_P(FaudesFile, MatchesLibfaudes) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Corpus, FaudesFile, testing::ValuesIn(gen_files()), test_name);
+GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(FaudesFile);
 
 // ---------------------------------------------------------------------------------------
 // Cases
@@ -373,5 +389,6 @@ TEST_P(FaudesCase, MatchesLibfaudes) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Corpus, FaudesCase, testing::ValuesIn(case_names()), test_name);
+GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(FaudesCase);
 
 }  // namespace
