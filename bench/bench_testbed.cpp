@@ -38,10 +38,6 @@ void round_trips(benchmark::State& state, dcm_link& link) {
     benchmark::DoNotOptimize(link.report("avoid_enemy"));
   }
   state.SetItemsProcessed(2 * state.iterations());
-  state.counters["us_per_request"] =
-      benchmark::Counter(2.0 * static_cast<double>(state.iterations()),
-                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
-  state.counters["us_per_request"] = state.counters["us_per_request"] * 1e6;
 }
 
 void BM_dcm_round_trip_tcp(benchmark::State& state) {
