@@ -266,8 +266,14 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
                                    {"S2", "s2.yaml", supervisor{s2}},
                                    {"S*", "s-star.json", supervisor{r.paper_rule.policy}},
                                    {"optimal", "optimal.json", supervisor{r.optimal_rule.policy}}};
-  write_file_atomically(folder.path() / "s1.yaml", to_yaml(s1));
-  write_file_atomically(folder.path() / "s2.yaml", to_yaml(s2));
+  // Named as in Table III, so that the DCM's greeting and stats say which one runs.
+  auto write_named = [&](const automaton& a, const std::string& name, const std::string& file) {
+    automaton named = a;
+    named.set_name(name);
+    write_file_atomically(folder.path() / file, to_yaml(named));
+  };
+  write_named(s1, "S1", "s1.yaml");
+  write_named(s2, "S2", "s2.yaml");
   write_file_atomically(folder.path() / "s-star.json",
                         state_feedback_json(plant, r.paper_rule.policy));
   write_file_atomically(folder.path() / "optimal.json",
