@@ -143,6 +143,85 @@ TEST(Testbed, ARobotBetweenEventsNoticesTheDcmGoingAwayWithinASecond) {
   EXPECT_FALSE(link.probe());
 }
 
+// A session that the DCM drops after `calls` requests.
+class dying_link final : public dcm_link {
+ public:
+  dying_link(dcm& d, std::size_t calls) : inner_(d), left_(calls) {}
+  dcm_reply reset(std::uint64_t seed) override {
+    return step([&] { return inner_.reset(seed); });
+  }
+  dcm_reply report(std::string_view e, std::span<const std::string> offered) override {
+    return step([&] { return inner_.report(e, offered); });
+  }
+  dcm_reply decide(std::span<const std::string> offered) override {
+    return step([&] { return inner_.decide(offered); });
+  }
+  bool probe() override { return left_ > 0; }
+
+ private:
+  template <class F>
+  dcm_reply step(F f) {
+    if (left_ == 0) throw dcm_unavailable("connection closed by the test");
+    --left_;
+    return f();
+  }
+  session_link inner_;
+  std::size_t left_;
+};
+
+TEST(Testbed, TheRobotReconnectsAfterALostDcmAndGoesOnWithTheNextMission) {
+  dcm d(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+  const arena_runner runner(arena());
+  // First session dies after 5 requests, the next connection fails, the third works.
+  std::size_t connections = 0;
+  auto connect = [&]() -> std::unique_ptr<dcm_link> {
+    ++connections;
+    if (connections == 1) return std::make_unique<dying_link>(d, 5);
+    if (connections == 2) throw dcm_unavailable("connection refused by the test");
+    return std::make_unique<session_link>(d);
+  };
+  std::vector<std::string> notices;
+  std::vector<std::size_t> reported;
+  robot_options o;
+  o.missions = 4;
+  o.seed = 12;
+  o.reconnect = 3;
+  o.reconnect_delay = std::chrono::milliseconds(1);
+  o.on_notice = [&](const std::string& n) { notices.push_back(n); };
+  o.on_mission = [&](const arena_mission& m) { reported.push_back(m.index); };
+  const robot_run r = run_robot(runner, connect, o);
+  EXPECT_FALSE(r.dcm_gone);
+  EXPECT_EQ(r.dcm_losses, 1u);
+  EXPECT_EQ(r.reconnects, 1u);
+  EXPECT_EQ(connections, 3u);
+  ASSERT_EQ(r.missions.size(), 4u);
+  EXPECT_EQ(reported, (std::vector<std::size_t>{0, 1, 2, 3}));
+  EXPECT_TRUE(r.missions[0].dcm_lost);
+  EXPECT_EQ(r.missions[0].events.size(), 4u);  // reset + 4 events, then the fifth report fails
+  // After the reconnect the missions are those of an undisturbed robot.
+  for (std::size_t i = 1; i < 4; ++i) {
+    session_link fresh(d);
+    EXPECT_EQ(r.missions[i].events, runner.run_mission(fresh, i, 12).events) << i;
+  }
+  ASSERT_EQ(notices.size(), 3u);
+  EXPECT_NE(notices[0].find("the DCM went away during mission 0"), std::string::npos);
+  EXPECT_NE(notices[1].find("reconnect attempt 1 of 3 failed"), std::string::npos);
+  EXPECT_EQ(notices[2], "reconnected (attempt 2 of 3)");
+}
+
+TEST(Testbed, WithoutReconnectTheRobotStopsAtTheFirstLoss) {
+  dcm d(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+  const arena_runner runner(arena());
+  robot_options o;
+  o.missions = 3;
+  const robot_run r = run_robot(
+      runner, [&] { return std::make_unique<dying_link>(d, 3); }, o);
+  EXPECT_TRUE(r.dcm_gone);
+  ASSERT_EQ(r.missions.size(), 1u);
+  EXPECT_TRUE(r.missions[0].dcm_lost);
+  EXPECT_FALSE(r.missions[0].events.empty());
+}
+
 TEST(Testbed, TheExperimentOnPhysicsInMiniature) {
   // The paper's experiment with few missions: the shape of the result, the supervisors
   // plugged into the running DCM, μ of the optimum on top, every mission summarised.

@@ -16,6 +16,7 @@
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
 #include "musel/sim/simulator.hpp"
+#include "musel/testbed/testbed.hpp"
 
 namespace musel::cli {
 
@@ -111,82 +112,70 @@ void run_robot(const robot_args& a) {
   const arena_scenario world = read_arena_scenario(a.scenario_file);
   const arena_runner runner(world);
 
-  auto connect = [&]() {
-    tcp_link_options lo;
-    lo.timeout = std::chrono::milliseconds(static_cast<long long>(a.timeout * 1000.0));
-    return std::make_unique<tcp_link>(host, port, lo);
-  };
-  std::unique_ptr<tcp_link> link;
-  try {
-    link = connect();
-  } catch (const dcm_unavailable& e) {
-    throw dcm_unavailable(fmt::format(
-        "{} (is a DCM running there? start one with musel serve --model MODEL)", e.what()));
-  }
-  if (!a.common.quiet)
-    std::cerr << fmt::format("musel robot: connected to the DCM at {}:{}, session {}\n", host, port,
-                             link->session());
-
   trace_writer trace(a.trace,
                      fmt::format("# musel robot: arena {}, seed {}, missions {}..{}, DCM {}:{}\n",
                                  a.scenario_file.generic_string(), a.seed, a.first_mission,
                                  a.first_mission + a.missions - 1, host, port));
   nlohmann::json missions = nlohmann::json::array();
   std::size_t counts[4] = {0, 0, 0, 0};
-  std::size_t lost_dcm = 0, reconnects = 0, errors = 0;
-  bool gave_up = false;
-  std::optional<arena_mission> snap;
+  std::size_t errors = 0;
 
-  for (std::size_t i = a.first_mission; i < a.first_mission + a.missions && !gave_up; ++i) {
-    arena_run_options ro;
-    ro.real_time = a.realtime;
-    ro.record_trajectory = a.snapshot && snapshot_mission == i;
-    if (a.verbose)
-      ro.on_event = [&](const arena_event& e) {
-        std::cerr << fmt::format(
-            "  mission {} [{:7.1f} s] {}{}{}\n", e.mission, e.time, e.name,
-            e.reply && !e.reply->ok ? " (refused: " + e.reply->error + ")" : std::string(),
-            e.reply && e.reply->decision ? " -> " + *e.reply->decision : std::string());
-      };
-    arena_mission m = runner.run_mission(*link, i, a.seed, ro);
+  robot_options ro;
+  ro.missions = a.missions;
+  ro.first_mission = a.first_mission;
+  ro.seed = a.seed;
+  ro.real_time = a.realtime;
+  if (a.snapshot) ro.trajectory_of = snapshot_mission;
+  ro.reconnect = a.reconnect;
+  if (a.verbose)
+    ro.on_event = [&](const arena_event& e) {
+      std::cerr << fmt::format(
+          "  mission {} [{:7.1f} s] {}{}{}\n", e.mission, e.time, e.name,
+          e.reply && !e.reply->ok ? " (refused: " + e.reply->error + ")" : std::string(),
+          e.reply && e.reply->decision ? " -> " + *e.reply->decision : std::string());
+    };
+  ro.on_notice = [&](const std::string& line) { std::cerr << "musel robot: " << line << '\n'; };
+  ro.on_mission = [&](const arena_mission& m) {
     errors += m.dcm_errors;
     trace.add(join(m.events));
-    if (ro.record_trajectory) snap = m;
-    if (m.dcm_lost) {
-      ++lost_dcm;
-      std::cerr << fmt::format(
-          "musel robot: the DCM went away during mission {} after {} events ({}): motors "
-          "stopped, the trace so far is kept\n",
-          i, m.events.size(), m.dcm_message);
-      gave_up = true;
-      for (std::size_t attempt = 1; attempt <= a.reconnect && gave_up; ++attempt) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(200 * attempt));
-        try {
-          link = connect();
-          gave_up = false;
-          ++reconnects;
-          std::cerr << fmt::format("musel robot: reconnected (attempt {})\n", attempt);
-        } catch (const dcm_unavailable& e) {
-          std::cerr << fmt::format("musel robot: reconnect attempt {} of {} failed: {}\n", attempt,
-                                   a.reconnect, e.what());
-        }
-      }
-    } else {
-      ++counts[static_cast<std::size_t>(m.outcome)];
-    }
+    if (!m.dcm_lost) ++counts[static_cast<std::size_t>(m.outcome)];
     if (!a.common.quiet && !a.common.json)
       std::cout << fmt::format(
-          "mission {:>4}: {:<9} {:7.1f} s, {:>3} events, battery {:.2f}{}\n", i,
+          "mission {:>4}: {:<9} {:7.1f} s, {:>3} events, battery {:.2f}{}\n", m.index,
           m.dcm_lost ? "DCM lost" : to_string(m.outcome), m.duration, m.events.size(),
           m.final_battery,
           m.dcm_errors ? fmt::format(", {} refused by the DCM", m.dcm_errors) : std::string());
-    missions.push_back({{"index", i},
+    missions.push_back({{"index", m.index},
                         {"outcome", m.dcm_lost ? "dcm_lost" : to_string(m.outcome)},
                         {"duration", m.duration},
                         {"final_battery", m.final_battery},
                         {"events", m.events.size()},
                         {"dcm_errors", m.dcm_errors}});
-  }
+  };
+  bool first = true;
+  auto connect = [&]() -> std::unique_ptr<dcm_link> {
+    tcp_link_options lo;
+    lo.timeout = std::chrono::milliseconds(static_cast<long long>(a.timeout * 1000.0));
+    std::unique_ptr<tcp_link> link;
+    try {
+      link = std::make_unique<tcp_link>(host, port, lo);
+    } catch (const dcm_unavailable& e) {
+      if (!first) throw;
+      throw dcm_unavailable(fmt::format(
+          "{} (is a DCM running there? start one with musel serve --model MODEL)", e.what()));
+    }
+    if (first && !a.common.quiet)
+      std::cerr << fmt::format("musel robot: connected to the DCM at {}:{}, session {}\n", host,
+                               port, link->session());
+    first = false;
+    return link;
+  };
+  const robot_run run = run_robot(runner, connect, ro);
+  std::optional<arena_mission> snap;
+  for (const arena_mission& m : run.missions)
+    if (ro.trajectory_of && m.index == *ro.trajectory_of) snap = m;
+  const std::size_t lost_dcm = run.dcm_losses, reconnects = run.reconnects;
+  const bool gave_up = run.dcm_gone;
   trace.finish();
   if (snap && a.snapshot) write_snapshot_png(world, *snap, *a.snapshot);
 

@@ -109,6 +109,48 @@ fleet_run run_fleet(const arena_scenario& world, const fleet_options& o) {
   return r;
 }
 
+robot_run run_robot(const arena_runner& runner,
+                    const std::function<std::unique_ptr<dcm_link>()>& connect,
+                    const robot_options& o) {
+  auto notice = [&](const std::string& line) {
+    if (o.on_notice) o.on_notice(line);
+  };
+  robot_run r;
+  std::unique_ptr<dcm_link> link = connect();
+  for (std::size_t i = o.first_mission; i < o.first_mission + o.missions; ++i) {
+    arena_run_options ro;
+    ro.real_time = o.real_time;
+    ro.record_trajectory = o.trajectory_of && *o.trajectory_of == i;
+    ro.on_event = o.on_event;
+    r.missions.push_back(runner.run_mission(*link, i, o.seed, ro));
+    const arena_mission& m = r.missions.back();
+    if (o.on_mission) o.on_mission(m);
+    if (!m.dcm_lost) continue;
+    ++r.dcm_losses;
+    notice(fmt::format(
+        "the DCM went away during mission {} after {} events ({}): motors stopped, the trace so "
+        "far is kept",
+        i, m.events.size(), m.dcm_message));
+    link.reset();
+    for (std::size_t attempt = 1; attempt <= o.reconnect && !link; ++attempt) {
+      std::this_thread::sleep_for(o.reconnect_delay * static_cast<long long>(attempt));
+      try {
+        link = connect();
+        ++r.reconnects;
+        notice(fmt::format("reconnected (attempt {} of {})", attempt, o.reconnect));
+      } catch (const dcm_unavailable& e) {
+        notice(
+            fmt::format("reconnect attempt {} of {} failed: {}", attempt, o.reconnect, e.what()));
+      }
+    }
+    if (!link) {
+      r.dcm_gone = true;
+      break;
+    }
+  }
+  return r;
+}
+
 std::vector<mission_trace> fleet_traces(const fleet_run& r) {
   std::vector<mission_trace> out;
   out.reserve(r.missions.size());

@@ -6,9 +6,11 @@
 /// Π̃ identified from open-plant missions, S* and the optimum synthesised, and G, S1, S2, S*
 /// and the optimum evaluated over the same missions, supervisors plugged into the running DCM
 /// one after the other.
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -59,6 +61,44 @@ fleet_run run_fleet(const arena_scenario& world, const fleet_options& options);
 /// The missions as trace lines (docs/identify.md) and as named missions for summarize_missions.
 std::vector<mission_trace> fleet_traces(const fleet_run& r);
 std::vector<named_mission> fleet_named_missions(const fleet_run& r);
+
+/// The robot process (`musel robot`): missions one after the other over one session with a
+/// DCM, and what to do when the DCM goes away.
+struct robot_options {
+  std::size_t missions = 1;
+  std::size_t first_mission = 0;
+  std::uint64_t seed = 1;
+  bool real_time = false;
+  /// Record the trajectory of this mission (for a snapshot).
+  std::optional<std::size_t> trajectory_of;
+  /// After the DCM is lost, this many attempts to connect again, attempt k after k ×
+  /// reconnect_delay; on success the next mission runs on the new session (the interrupted
+  /// one is not run again). 0: stop at the first loss.
+  std::size_t reconnect = 0;
+  std::chrono::milliseconds reconnect_delay{200};
+  std::function<void(const arena_event&)> on_event;
+  /// After every mission, an interrupted one included (write its trace line here).
+  std::function<void(const arena_mission&)> on_mission;
+  /// One line for people: a lost DCM, a reconnect attempt and its outcome.
+  std::function<void(const std::string&)> on_notice;
+};
+
+struct robot_run {
+  std::vector<arena_mission> missions;  ///< in the order they ran, interrupted ones included
+  std::size_t dcm_losses = 0;
+  std::size_t reconnects = 0;
+  /// The DCM was lost and could not be reached again: the run stopped early.
+  bool dcm_gone = false;
+};
+
+/// Runs the robot. `connect` opens a session (a tcp_link, say) and throws dcm_unavailable when
+/// it cannot; the first connection's failure propagates, later ones count as failed attempts.
+///
+///     robot_run r = run_robot(runner, [&] { return std::make_unique<tcp_link>(host, port); },
+///                             {.missions = 20, .seed = 7});
+robot_run run_robot(const arena_runner& runner,
+                    const std::function<std::unique_ptr<dcm_link>()>& connect,
+                    const robot_options& options);
 
 /// A stage of run_testbed starting (total 0) or `done` of `total` missions into it.
 struct testbed_progress {
