@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -749,6 +750,74 @@ TEST(dcm_tcp, an_unreachable_or_silent_server_throws_dcm_unavailable) {
   srv->stop();
   EXPECT_THROW(robot.report("start_mission"), dcm_unavailable);
   EXPECT_FALSE(robot.connected());
+}
+
+TEST(dcm_tcp, a_client_that_never_reads_is_throttled_and_loses_no_reply) {
+  // A client pipelines 20 000 requests without reading. The server stops reading from it
+  // once its unsent replies pass the bound (4 KiB here), so they cannot pile up without end;
+  // another robot is served meanwhile; when the first client reads, every reply is there,
+  // in order.
+  dcm_server srv(config(decide_mode::sample), {.port = 0, .max_pending_output = 4096});
+  srv.start();
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  ASSERT_GE(fd, 0);
+  // A small receive window: the server's replies back up into its own buffers quickly.
+  const int window = 4096;
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &window, sizeof window);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  addr.sin_port = htons(srv.port());
+  ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  timeval tv{10, 0};  // bounds every blocking call below
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+  const int n = 20000;
+  std::atomic<int> sent{0};
+  // 1 KiB a request (unknown members are ignored) and a stats reply each: 20 MiB each way,
+  // more than the kernel's socket buffers hold, so the sender must stall while the server
+  // holds back.
+  const std::string pad(1000, 'x');
+  std::thread flood([&] {
+    std::string line;
+    for (int i = 0; i < n; ++i) {
+      line = fmt::format("{{\"type\":\"stats\",\"id\":{},\"pad\":\"{}\"}}\n", i, pad);
+      if (::send(fd, line.data(), line.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(line.size()))
+        return;
+      ++sent;
+    }
+  });
+  // The flood stalls against the server's bound and the kernel's buffers...
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_LT(sent.load(), n);
+  // ...while another robot is served.
+  tcp_link other("127.0.0.1", srv.port(), quick());
+  EXPECT_TRUE(other.reset(3).ok);
+  EXPECT_TRUE(other.report("start_mission").ok);
+  // Reading drains it: the greeting, then one reply per request, in order.
+  std::string buffer;
+  int replies = -1;  // the greeting comes first
+  char chunk[65536];
+  while (replies < n) {
+    const ssize_t got = ::recv(fd, chunk, sizeof chunk, 0);
+    ASSERT_GT(got, 0) << "after " << replies << " replies";
+    buffer.append(chunk, static_cast<std::size_t>(got));
+    std::size_t start = 0, nl;
+    while ((nl = buffer.find('\n', start)) != std::string::npos) {
+      if (replies >= 0) {
+        const auto j = nlohmann::json::parse(buffer.substr(start, nl - start));
+        ASSERT_EQ(j.at("type"), "stats");
+        ASSERT_EQ(j.at("id"), replies);
+      }
+      ++replies;
+      start = nl + 1;
+    }
+    buffer.erase(0, start);
+  }
+  flood.join();
+  EXPECT_EQ(sent.load(), n);
+  EXPECT_EQ(replies, n);
+  ::close(fd);
 }
 
 TEST(dcm_tcp, a_busy_port_and_a_full_server_are_reported) {
