@@ -102,6 +102,9 @@ std::string join(const std::vector<std::string>& v) {
 void run_robot(const robot_args& a) {
   const auto [host, port] = parse_address(a.connect);
   if (a.missions == 0) throw usage_error("--missions must be at least 1");
+  if (!(a.timeout > 0.0) || a.timeout > 86400.0)
+    throw usage_error(
+        fmt::format("--timeout must be a number of seconds in (0, 86400], got {}", a.timeout));
   const std::size_t snapshot_mission = a.snapshot_mission.value_or(a.first_mission);
   if (a.snapshot_mission && !a.snapshot)
     throw usage_error("--snapshot-mission needs --snapshot FILE.png");
