@@ -386,9 +386,9 @@ TEST(enki_missions, TwoThreadsGiveTheSameMissionsAsOne) {
 
 TEST(enki_missions, BatteryReportsComeOnceEachInOrder) {
   // A robot that never gives up searches until its battery dies.
-  scripted_link stubborn({"ignore_anomaly", "search", "ignore_unit", "avoid_enemy"});
+  scripted_link insistent({"ignore_anomaly", "search", "ignore_unit", "avoid_enemy"});
   arena_runner runner(shipped());
-  const arena_mission m = runner.run_mission(stubborn, 0, 9);
+  const arena_mission m = runner.run_mission(insistent, 0, 9);
   EXPECT_EQ(m.outcome, mission_outcome::stranded);
   EXPECT_EQ(m.dcm_errors, 0u);
   std::vector<std::string> battery;
