@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <random>
 #include <string>
 #include <thread>
@@ -887,113 +888,106 @@ TEST(dcm_tcp, ten_thousand_round_trips_over_loopback_are_all_answered_in_order) 
   EXPECT_EQ(srv.model().stats().counts.events, static_cast<std::uint64_t>(n + 1));
 }
 
-TEST(dcm_cli, musel_serve_listens_answers_and_exits_after_its_sessions) {
-  const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
-  if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
+// `musel serve ARGS...` as a child process, with the first line it prints (read with a
+// bounded wait).
+struct served {
+  pid_t pid = -1;
+  std::string first_line;
+};
+
+served spawn_serve(const fs::path& musel, std::vector<std::string> args) {
+  args.insert(args.begin(), {"musel", "serve"});
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
   int out[2];
-  ASSERT_EQ(::pipe(out), 0);
-  const pid_t pid = ::fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
+  if (::pipe(out) != 0) return {};
+  served s;
+  s.pid = ::fork();
+  if (s.pid == 0) {
     ::dup2(out[1], STDOUT_FILENO);
     ::close(out[0]);
     ::close(out[1]);
-    const std::string model = dir + "plant.yaml";
-    const std::string costs = dir + "costs.csv";
-    ::execl(musel.c_str(), "musel", "serve", "--model", model.c_str(), "--costs", costs.c_str(),
-            "--port", "0", "--sessions", "1", "--quiet", static_cast<char*>(nullptr));
+    ::execv(musel.c_str(), argv.data());
     ::_exit(127);
   }
   ::close(out[1]);
-  // The first line gives the port; read it with a bounded wait.
-  std::string first;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-  while (first.find('\n') == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+  while (s.first_line.find('\n') == std::string::npos &&
+         std::chrono::steady_clock::now() < deadline) {
     pollfd p{out[0], POLLIN, 0};
     if (::poll(&p, 1, 100) <= 0) continue;
     char c[256];
     const ssize_t k = ::read(out[0], c, sizeof c);
     if (k <= 0) break;
-    first.append(c, static_cast<std::size_t>(k));
+    s.first_line.append(c, static_cast<std::size_t>(k));
   }
   ::close(out[0]);
+  return s;
+}
+
+// The child's exit status, or nullopt (and the child killed) when it has not exited within
+// `seconds`.
+std::optional<int> await_exit(pid_t pid, int seconds) {
+  int status = 0;
+  pid_t done = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(seconds);
+  while ((done = ::waitpid(pid, &status, WNOHANG)) == 0 &&
+         std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  if (done == 0) {
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, &status, 0);
+    return std::nullopt;
+  }
+  return status;
+}
+
+TEST(dcm_cli, musel_serve_listens_answers_and_exits_after_its_sessions) {
+  const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
+  if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
+  const served s = spawn_serve(musel, {"--model", dir + "plant.yaml", "--costs", dir + "costs.csv",
+                                       "--port", "0", "--sessions", "1", "--quiet"});
+  ASSERT_GT(s.pid, 0);
   const std::string prefix = "musel serve: listening on 127.0.0.1:";
-  ASSERT_EQ(first.rfind(prefix, 0), 0u) << first;
-  const int port = std::stoi(first.substr(prefix.size()));
-  EXPECT_NE(first.find("(model robot, supervisor none, decide sample)"), std::string::npos)
-      << first;
+  if (s.first_line.rfind(prefix, 0) != 0) {
+    await_exit(s.pid, 0);
+    FAIL() << s.first_line;
+  }
+  const int port = std::stoi(s.first_line.substr(prefix.size()));
+  EXPECT_NE(s.first_line.find("(model robot, supervisor none, decide sample)"), std::string::npos)
+      << s.first_line;
   {
     tcp_link robot("127.0.0.1", static_cast<std::uint16_t>(port), quick());
     EXPECT_TRUE(robot.reset(1).ok);
     EXPECT_EQ(robot.report("start_mission").state_name, "searching|full|ok");
     robot.close();
   }
-  int status = 0;
-  pid_t done = 0;
-  const auto exit_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while ((done = ::waitpid(pid, &status, WNOHANG)) == 0 &&
-         std::chrono::steady_clock::now() < exit_deadline)
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  if (done == 0) {
-    ::kill(pid, SIGKILL);
-    ::waitpid(pid, &status, 0);
-    FAIL() << "musel serve did not exit after its session";
-  }
-  ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 0);
+  const std::optional<int> status = await_exit(s.pid, 10);
+  ASSERT_TRUE(status) << "musel serve did not exit after its session";
+  ASSERT_TRUE(WIFEXITED(*status));
+  EXPECT_EQ(WEXITSTATUS(*status), 0);
 }
 
 TEST(dcm_cli, musel_serve_stops_cleanly_on_sigterm) {
   const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
   if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
-  int out[2];
-  ASSERT_EQ(::pipe(out), 0);
-  const pid_t pid = ::fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    ::dup2(out[1], STDOUT_FILENO);
-    ::close(out[0]);
-    ::close(out[1]);
-    const std::string model = dir + "plant.yaml";
-    ::execl(musel.c_str(), "musel", "serve", "--model", model.c_str(), "--decide", "uniform",
-            "--json", "--quiet", static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  ::close(out[1]);
-  std::string first;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-  while (first.find('\n') == std::string::npos && std::chrono::steady_clock::now() < deadline) {
-    pollfd p{out[0], POLLIN, 0};
-    if (::poll(&p, 1, 100) <= 0) continue;
-    char c[256];
-    const ssize_t k = ::read(out[0], c, sizeof c);
-    if (k <= 0) break;
-    first.append(c, static_cast<std::size_t>(k));
-  }
-  ::close(out[0]);
-  nlohmann::json j = nlohmann::json::parse(first, nullptr, false);
+  const served s = spawn_serve(
+      musel, {"--model", dir + "plant.yaml", "--decide", "uniform", "--json", "--quiet"});
+  ASSERT_GT(s.pid, 0);
+  nlohmann::json j = nlohmann::json::parse(s.first_line, nullptr, false);
   if (j.is_discarded()) {
-    ::kill(pid, SIGKILL);
-    ::waitpid(pid, nullptr, 0);
-    FAIL() << "not one JSON line: " << first;
+    await_exit(s.pid, 0);
+    FAIL() << "not one JSON line: " << s.first_line;
   }
   EXPECT_EQ(j["host"], "127.0.0.1");
   EXPECT_EQ(j["decide"], "uniform");
   tcp_link robot("127.0.0.1", j["port"].get<std::uint16_t>(), quick());
   EXPECT_TRUE(robot.reset(1).ok);
-  ::kill(pid, SIGTERM);
-  int status = 0;
-  pid_t done = 0;
-  const auto exit_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while ((done = ::waitpid(pid, &status, WNOHANG)) == 0 &&
-         std::chrono::steady_clock::now() < exit_deadline)
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  if (done == 0) {
-    ::kill(pid, SIGKILL);
-    ::waitpid(pid, &status, 0);
-    FAIL() << "musel serve ignored SIGTERM";
-  }
-  ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 0);
+  ::kill(s.pid, SIGTERM);
+  const std::optional<int> status = await_exit(s.pid, 10);
+  ASSERT_TRUE(status) << "musel serve ignored SIGTERM";
+  ASSERT_TRUE(WIFEXITED(*status));
+  EXPECT_EQ(WEXITSTATUS(*status), 0);
   EXPECT_THROW(robot.report("start_mission"), dcm_unavailable);
 }
