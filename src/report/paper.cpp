@@ -119,9 +119,10 @@ std::string pad(const std::string& s, std::size_t w, bool left) {
   return left ? s + fill : fill + s;
 }
 
-// A text table: first column left-aligned, the others right-aligned.
+// A text table: first column left-aligned, the others right-aligned (or every column
+// left-aligned, for Table IV's prose cells).
 std::string text_table(const std::vector<std::string>& header,
-                       const std::vector<std::vector<std::string>>& rows) {
+                       const std::vector<std::vector<std::string>>& rows, bool all_left = false) {
   std::vector<std::size_t> w(header.size(), 0);
   for (std::size_t i = 0; i < header.size(); ++i) w[i] = width(header[i]);
   for (const auto& r : rows)
@@ -130,28 +131,7 @@ std::string text_table(const std::vector<std::string>& header,
     std::string out;
     for (std::size_t i = 0; i < r.size(); ++i) {
       if (i) out += "  ";
-      out += pad(r[i], w[i], i == 0);
-    }
-    while (!out.empty() && out.back() == ' ') out.pop_back();
-    return out + '\n';
-  };
-  std::string out = line(header);
-  for (const auto& r : rows) out += line(r);
-  return out;
-}
-
-// A text table with left-aligned columns (for Table IV's prose cells).
-std::string text_table_left(const std::vector<std::string>& header,
-                            const std::vector<std::vector<std::string>>& rows) {
-  std::vector<std::size_t> w(header.size(), 0);
-  for (std::size_t i = 0; i < header.size(); ++i) w[i] = width(header[i]);
-  for (const auto& r : rows)
-    for (std::size_t i = 0; i < r.size() && i < w.size(); ++i) w[i] = std::max(w[i], width(r[i]));
-  auto line = [&](const std::vector<std::string>& r) {
-    std::string out;
-    for (std::size_t i = 0; i < r.size(); ++i) {
-      if (i) out += "  ";
-      out += pad(r[i], w[i], true);
+      out += pad(r[i], w[i], all_left || i == 0);
     }
     while (!out.empty() && out.back() == ' ') out.pop_back();
     return out + '\n';
@@ -972,7 +952,7 @@ std::string paper_tables_text(const paper_result& r) {
   {
     std::vector<std::vector<std::string>> rows;
     for (const auto& t : r.table4) rows.push_back({t.item, t.q_learning, t.mu_selection});
-    s += text_table_left({"item", "Q-learning", "μ-selection"}, rows) + "\n";
+    s += text_table({"item", "Q-learning", "μ-selection"}, rows, true) + "\n";
   }
   s += "Conclusions\n";
   for (const auto& c : r.conclusions) s += fmt::format("- {}\n", c);
