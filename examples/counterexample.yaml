@@ -1,4 +1,4 @@
-# BACKGROUND §4: the paper's "keep the one best controllable event" rule is not optimal.
+# docs/theory.md §4: the paper's "keep the one best controllable event" rule is not optimal.
 # q0 can take a (controllable) to the good q1, b (controllable) to the half-good q2, or u
 # (uncontrollable) to the bad q3; all three return to q0.
 #   everything enabled (optimal):   mu(q0) = -2/11

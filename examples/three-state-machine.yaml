@@ -1,4 +1,4 @@
-# The worked example of BACKGROUND §2: μ = (15/77, −4/385, −68/77).
+# The worked example of docs/theory.md §2: μ = (15/77, −4/385, −68/77).
 musel: 1
 name: three-state-machine
 events:
