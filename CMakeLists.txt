@@ -12,15 +12,19 @@ option(MUSEL_BUILD_TOOLS "Build the musel command line tool" ${MUSEL_TOP_LEVEL})
 option(MUSEL_BUILD_TESTS "Build the tests" ${MUSEL_TOP_LEVEL})
 option(MUSEL_BUILD_BENCH "Build the Google Benchmark programs in bench/" OFF)
 option(MUSEL_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+option(MUSEL_BUILD_ROBOT "Build musel::robot, the paper's robot application (needs Enki)" ON)
 set(MUSEL_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+# A default build type only for musel's own build; a parent project keeps its own choice.
+if(MUSEL_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
+# Warnings for every target of musel (libraries, tools, tests, benchmarks), not a parent's.
+set(MUSEL_WARNINGS -Wall -Wextra -Wpedantic)
 if(MUSEL_SANITIZE)
   add_compile_options(-fsanitize=${MUSEL_SANITIZE} -fno-omit-frame-pointer)
   add_link_options(-fsanitize=${MUSEL_SANITIZE})
@@ -46,32 +50,36 @@ target_include_directories(musel PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE
                                         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
                                  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_features(musel PUBLIC cxx_std_20)
-target_compile_options(musel PRIVATE -Wall -Wextra -Wpedantic)
+target_compile_options(musel PRIVATE ${MUSEL_WARNINGS})
 target_include_directories(musel SYSTEM PRIVATE ${ASIO_INCLUDE_DIR})
 target_compile_definitions(musel PRIVATE ASIO_STANDALONE ASIO_NO_DEPRECATED)
-target_link_libraries(musel PUBLIC Threads::Threads
-                            PRIVATE Eigen3::Eigen yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
+# nlohmann_json is public: the encoders' headers return JSON values (json_fwd.hpp).
+target_link_libraries(musel PUBLIC Threads::Threads nlohmann_json::nlohmann_json
+                            PRIVATE Eigen3::Eigen yaml-cpp fmt::fmt)
+# OpenMP is optional: with it the solvers use both cores; without, they run on one.
 if(OpenMP_CXX_FOUND)
-  target_link_libraries(musel PUBLIC OpenMP::OpenMP_CXX)
+  target_link_libraries(musel PRIVATE OpenMP::OpenMP_CXX)
 endif()
 set_target_properties(musel PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-# The test bed and experiments, over the core library (cmake/sources.cmake says why apart).
-# Enki (Debian libenki-dev) is the 2D physics of the arena (src/enki/).
-find_path(ENKI_INCLUDE_DIR enki/PhysicalEngine.h)
-find_library(ENKI_LIBRARY enki)
-if(NOT ENKI_INCLUDE_DIR OR NOT ENKI_LIBRARY)
-  message(FATAL_ERROR "Enki not found: install it (Debian: apt-get install libenki-dev, or scripts/setup.sh)")
+# musel::robot, the paper's application over the core (cmake/sources.cmake says why apart).
+# Enki (Debian libenki-dev) is the 2D physics of the arena (src/robot/enki/).
+if(MUSEL_BUILD_ROBOT)
+  find_path(ENKI_INCLUDE_DIR enki/PhysicalEngine.h)
+  find_library(ENKI_LIBRARY enki)
+  if(NOT ENKI_INCLUDE_DIR OR NOT ENKI_LIBRARY)
+    message(FATAL_ERROR "Enki not found: install it (Debian: apt-get install libenki-dev, or "
+                        "scripts/setup.sh), or configure with -DMUSEL_BUILD_ROBOT=OFF for the "
+                        "core library alone")
+  endif()
+  add_library(musel_robot ${MUSEL_ROBOT_SOURCES})
+  add_library(musel::robot ALIAS musel_robot)
+  set_target_properties(musel_robot PROPERTIES EXPORT_NAME robot POSITION_INDEPENDENT_CODE ON)
+  target_include_directories(musel_robot PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_include_directories(musel_robot SYSTEM PRIVATE ${ENKI_INCLUDE_DIR})
+  target_compile_options(musel_robot PRIVATE ${MUSEL_WARNINGS})
+  target_link_libraries(musel_robot PUBLIC musel PRIVATE ${ENKI_LIBRARY} yaml-cpp fmt::fmt)
 endif()
-add_library(musel_testbed ${MUSEL_TESTBED_SOURCES})
-add_library(musel::testbed ALIAS musel_testbed)
-set_target_properties(musel_testbed PROPERTIES EXPORT_NAME testbed POSITION_INDEPENDENT_CODE ON)
-target_include_directories(musel_testbed PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_include_directories(musel_testbed SYSTEM PRIVATE ${ENKI_INCLUDE_DIR})
-target_compile_options(musel_testbed PRIVATE -Wall -Wextra -Wpedantic)
-target_link_libraries(musel_testbed PUBLIC musel
-                                    PRIVATE ${ENKI_LIBRARY} yaml-cpp nlohmann_json::nlohmann_json
-                                            fmt::fmt)
 
 if(MUSEL_BUILD_TOOLS)
   find_package(CLI11 REQUIRED)
@@ -90,13 +98,32 @@ endif()
 
 # Installation: library, headers and a CMake package, so find_package(musel) works.
 include(CMakePackageConfigHelpers)
-install(TARGETS musel musel_testbed EXPORT musel-targets
+set(MUSEL_INSTALLED_TARGETS musel)
+if(MUSEL_BUILD_ROBOT)
+  list(APPEND MUSEL_INSTALLED_TARGETS musel_robot)
+endif()
+install(TARGETS ${MUSEL_INSTALLED_TARGETS} EXPORT musel-targets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(DIRECTORY include/musel DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+if(MUSEL_BUILD_ROBOT)
+  install(DIRECTORY include/musel DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+else()
+  install(DIRECTORY include/musel DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} PATTERN robot EXCLUDE)
+endif()
 install(EXPORT musel-targets NAMESPACE musel:: FILE musel-targets.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/musel)
+# What the package's config must find (cmake/musel-config.cmake.in).
+if(BUILD_SHARED_LIBS)
+  set(MUSEL_CONFIG_STATIC FALSE)
+else()
+  set(MUSEL_CONFIG_STATIC TRUE)
+endif()
+if(OpenMP_CXX_FOUND)
+  set(MUSEL_CONFIG_OPENMP TRUE)
+else()
+  set(MUSEL_CONFIG_OPENMP FALSE)
+endif()
 configure_package_config_file(cmake/musel-config.cmake.in
                               ${CMAKE_CURRENT_BINARY_DIR}/musel-config.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/musel)

@@ -12,8 +12,8 @@
 #include "musel/dcm/client.hpp"
 #include "musel/dcm/server.hpp"
 #include "musel/dcm/session.hpp"
-#include "musel/enki/runner.hpp"
 #include "musel/io/model_file.hpp"
+#include "musel/robot/enki/runner.hpp"
 
 namespace {
 

@@ -1,6 +1,12 @@
-# The library's sources, one folder per concept (see include/musel/).
+# The libraries' sources, one folder per concept (docs/architecture.md).
+
+# musel::musel, the generic toolkit: no robot, no physics, no plotting.
 set(MUSEL_SOURCES
   src/error.cpp
+  src/util/files.cpp
+  src/util/memory.cpp
+  src/util/text.cpp
+  src/util/yaml_fields.cpp
   src/automaton/event_table.cpp
   src/automaton/automaton.cpp
   src/compose/compose.cpp
@@ -9,38 +15,42 @@ set(MUSEL_SOURCES
   src/measure/measure.cpp
   src/measure/monte_carlo.cpp
   src/generate/generate.cpp
+  src/synth/supervisor.cpp
+  src/synth/synthesize.cpp
+  src/policy/policy.cpp
+  src/identify/traces.cpp
+  src/identify/identify.cpp
+  src/learn/qlearning.cpp
   src/io/model_yaml.cpp
-  src/io/yaml_fields.cpp
   src/io/costs_csv.cpp
   src/io/plant.cpp
   src/io/write.cpp
   src/io/gen.cpp
   src/io/dot.cpp
-  src/synth/supervisor.cpp
-  src/synth/synthesize.cpp
   src/io/prism.cpp
-  src/sim/scenario.cpp
-  src/sim/policy.cpp
-  src/sim/simulator.cpp
-  src/sim/evaluate.cpp
-  src/identify/traces.cpp
-  src/identify/identify.cpp
-  src/learn/qlearning.cpp
+  src/io/supervisor_file.cpp
+  src/io/traces.cpp
+  src/io/identification.cpp
   src/dcm/session.cpp
   src/dcm/protocol.cpp
   src/dcm/server.cpp
   src/dcm/client.cpp
 )
 
-# The test bed and the experiments (musel::testbed): the Enki arena, robots against the DCM
-# over TCP, and the paper's experiment end to end. Separate from the core library because it
-# needs a physics simulator (Enki, GPL-2+) that a supervisor running on a robot does not.
-set(MUSEL_TESTBED_SOURCES
-  src/enki/arena.cpp
-  src/enki/world.cpp
-  src/enki/runner.cpp
-  src/enki/snapshot.cpp
-  src/testbed/testbed.cpp
-  src/report/gnuplot.cpp
-  src/report/paper.cpp
+# musel::robot, the paper's application: the robot's scenario and mission simulator, mission
+# statistics, the Enki arena (GPL-2+ physics a supervisor on a robot does not need), the test
+# bed, the experiment pipeline and the report. Built unless MUSEL_BUILD_ROBOT=OFF.
+set(MUSEL_ROBOT_SOURCES
+  src/robot/scenario/scenario.cpp
+  src/robot/stats/stats.cpp
+  src/robot/sim/simulator.cpp
+  src/robot/sim/evaluate.cpp
+  src/robot/enki/arena.cpp
+  src/robot/enki/world.cpp
+  src/robot/enki/runner.cpp
+  src/robot/testbed/testbed.cpp
+  src/robot/experiment/experiment.cpp
+  src/robot/report/gnuplot.cpp
+  src/robot/report/snapshot.cpp
+  src/robot/report/paper.cpp
 )

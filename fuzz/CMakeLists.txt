@@ -9,11 +9,11 @@ set(MUSEL_FUZZ_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=und
                           -fno-omit-frame-pointer)
 # The library is instrumented for coverage and the sanitizers, without libFuzzer's main().
 target_compile_options(musel PRIVATE -fsanitize=fuzzer-no-link ${MUSEL_FUZZ_SANITIZERS})
-target_compile_options(musel_testbed PRIVATE -fsanitize=fuzzer-no-link ${MUSEL_FUZZ_SANITIZERS})
+target_compile_options(musel_robot PRIVATE -fsanitize=fuzzer-no-link ${MUSEL_FUZZ_SANITIZERS})
 
 function(musel_add_fuzzer name source)
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE musel::testbed nlohmann_json::nlohmann_json)
+  target_link_libraries(${name} PRIVATE musel::robot nlohmann_json::nlohmann_json)
   target_compile_definitions(${name} PRIVATE MUSEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_compile_options(${name} PRIVATE -fsanitize=fuzzer ${MUSEL_FUZZ_SANITIZERS})
   target_link_options(${name} PRIVATE -fsanitize=fuzzer ${MUSEL_FUZZ_SANITIZERS})

@@ -5,8 +5,8 @@
 #include <cstdlib>
 #include <string>
 
-#include "musel/enki/arena.hpp"
 #include "musel/error.hpp"
+#include "musel/robot/enki/arena.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);

@@ -6,8 +6,9 @@ set(MUSEL_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "The shared/ f
 
 function(musel_add_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE musel::testbed GTest::gtest GTest::gtest_main
+  target_link_libraries(${name} PRIVATE musel::musel GTest::gtest GTest::gtest_main
                                         nlohmann_json::nlohmann_json fmt::fmt)
+  target_compile_options(${name} PRIVATE ${MUSEL_WARNINGS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     MUSEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -34,6 +35,11 @@ if(TARGET musel_cli)
   foreach(case_file ${golden_cases})
     get_filename_component(case ${case_file} NAME_WE)
     get_filename_component(case_dir ${case_file} DIRECTORY)
+    # The robot's commands exist only with musel::robot.
+    file(READ ${case_file} case_args)
+    if(NOT MUSEL_BUILD_ROBOT AND case_args MATCHES "^(simulate|evaluate|paper|robot) ")
+      continue()
+    endif()
     add_test(NAME cli_${case}
              COMMAND ${CMAKE_COMMAND} -DMUSEL=$<TARGET_FILE:musel_cli> -DCASE=${case_dir}/${case}
                      -DWORKDIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_golden.cmake)
@@ -48,18 +54,33 @@ musel_add_test(test_model_yaml test_model_yaml.cpp)
 musel_add_test(test_costs test_costs.cpp)
 musel_add_test(test_dot test_dot.cpp)
 musel_add_test(test_robot_models test_robot_models.cpp)
-musel_add_test(test_sim test_sim.cpp)
 musel_add_test(test_identify test_identify.cpp)
 musel_add_test(test_measure test_measure.cpp)
+if(OpenMP_CXX_FOUND)
+  target_link_libraries(test_measure PRIVATE OpenMP::OpenMP_CXX)  # the thread-count test
+endif()
 musel_add_test(test_generate test_generate.cpp)
-musel_add_test(test_qlearning test_qlearning.cpp)
-musel_add_test(test_paper test_paper.cpp)
 musel_add_test(test_dcm test_dcm.cpp)
-musel_add_test(test_enki test_enki.cpp)
-musel_add_test(test_testbed test_testbed.cpp)
+
+# The include layering of docs/architecture.md (scripts/check_layers.py).
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+add_test(NAME include_layering COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py)
+
+# The tests of the paper's application (musel::robot).
+if(MUSEL_BUILD_ROBOT)
+  function(musel_add_robot_test name)
+    musel_add_test(${name} ${ARGN})
+    target_link_libraries(${name} PRIVATE musel::robot)
+  endfunction()
+  musel_add_robot_test(test_sim test_sim.cpp)
+  musel_add_robot_test(test_qlearning test_qlearning.cpp)
+  musel_add_robot_test(test_paper test_paper.cpp)
+  musel_add_robot_test(test_enki test_enki.cpp)
+  musel_add_robot_test(test_testbed test_testbed.cpp)
+endif()
 
 # The DCM and the robot as two processes on loopback, killed DCM included (tests/loopback/).
-if(TARGET musel_cli)
+if(TARGET musel_cli AND MUSEL_BUILD_ROBOT)
   add_test(NAME loopback_serve_and_robot
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/loopback/serve_and_robot.sh
                    $<TARGET_FILE:musel_cli> ${PROJECT_SOURCE_DIR}

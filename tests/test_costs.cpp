@@ -174,7 +174,8 @@ TEST(CostsCsv, MissingFileIsAParseError) {
     read_costs_csv(data_dir / "no-such-costs.csv");
     FAIL();
   } catch (const parse_error& e) {
-    EXPECT_EQ(e.diagnostics().front().message, "cannot read the costs file");
+    EXPECT_EQ(e.diagnostics().front().message,
+              "cannot open the costs file: No such file or directory");
   }
 }
 

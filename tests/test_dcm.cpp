@@ -31,7 +31,7 @@
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
 #include "musel/measure/measure.hpp"
-#include "musel/sim/policy.hpp"
+#include "musel/policy/policy.hpp"
 #include "musel/supcon/supcon.hpp"
 #include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"

@@ -9,9 +9,10 @@
 #include <thread>
 
 #include "musel/dcm/session.hpp"
-#include "musel/enki/runner.hpp"
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
+#include "musel/robot/enki/runner.hpp"
+#include "musel/robot/report/snapshot.hpp"
 
 namespace musel {
 namespace {

@@ -486,7 +486,7 @@ TEST(GenRead, ReadGenFromFile) {
     FAIL() << "expected parse_error";
   } catch (const parse_error& e) {
     EXPECT_EQ(std::string(e.what()),
-              "/nonexistent/dir/x.gen: cannot open: No such file or directory");
+              "/nonexistent/dir/x.gen: cannot open the .gen file: No such file or directory");
   }
 }
 

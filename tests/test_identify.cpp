@@ -9,7 +9,9 @@
 #include "musel/error.hpp"
 #include "musel/identify/identify.hpp"
 #include "musel/identify/traces.hpp"
+#include "musel/io/identification.hpp"
 #include "musel/io/model_file.hpp"
+#include "musel/io/traces.hpp"
 #include "musel/measure/measure.hpp"
 
 using namespace musel;

@@ -606,7 +606,8 @@ TEST(ModelYaml, ReadModelRejectsUnknownExtensionsAndMissingFiles) {
     read_model(data_dir / "does-not-exist.yaml");
     FAIL();
   } catch (const parse_error& e) {
-    EXPECT_EQ(e.diagnostics().front().message, "cannot open the file");
+    EXPECT_EQ(e.diagnostics().front().message,
+              "cannot open the model file: No such file or directory");
   }
 }
 

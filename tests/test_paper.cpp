@@ -11,8 +11,9 @@
 #include <string>
 
 #include "musel/error.hpp"
-#include "musel/report/paper.hpp"
-#include "report/gnuplot.hpp"
+#include "musel/io/traces.hpp"
+#include "musel/robot/report/paper.hpp"
+#include "robot/report/gnuplot.hpp"
 
 using namespace musel;
 namespace fs = std::filesystem;

@@ -12,7 +12,7 @@
 #include "musel/io/model_file.hpp"
 #include "musel/learn/qlearning.hpp"
 #include "musel/measure/measure.hpp"
-#include "musel/sim/evaluate.hpp"
+#include "musel/robot/sim/evaluate.hpp"
 #include "musel/synth/synthesize.hpp"
 
 using namespace musel;

@@ -10,9 +10,9 @@
 
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
-#include "musel/sim/evaluate.hpp"
-#include "musel/sim/scenario.hpp"
-#include "musel/sim/simulator.hpp"
+#include "musel/robot/scenario/scenario.hpp"
+#include "musel/robot/sim/evaluate.hpp"
+#include "musel/robot/sim/simulator.hpp"
 #include "musel/supcon/supcon.hpp"
 #include "musel/synth/synthesize.hpp"
 

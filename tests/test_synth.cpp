@@ -15,7 +15,9 @@
 
 #include "musel/error.hpp"
 #include "musel/generate/generate.hpp"
+#include "musel/io/dot.hpp"
 #include "musel/io/model_file.hpp"
+#include "musel/io/supervisor_file.hpp"
 #include "musel/measure/measure.hpp"
 #include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"

@@ -11,8 +11,10 @@
 #include "musel/dcm/server.hpp"
 #include "musel/dcm/session.hpp"
 #include "musel/io/model_file.hpp"
+#include "musel/io/supervisor_file.hpp"
+#include "musel/robot/experiment/experiment.hpp"
+#include "musel/robot/testbed/testbed.hpp"
 #include "musel/supcon/supcon.hpp"
-#include "musel/testbed/testbed.hpp"
 
 namespace musel {
 namespace {

@@ -1,3 +1,6 @@
+# The musel command line: one file per command group, options -> one library call -> print.
+# Without MUSEL_BUILD_ROBOT it has the toolkit's commands only (no simulate, evaluate, paper,
+# robot).
 add_executable(musel_cli
   main.cpp
   common.cpp
@@ -6,12 +9,16 @@ add_executable(musel_cli
   cmd_synthesize.cpp
   cmd_compare.cpp
   cmd_export.cpp
-  cmd_robot.cpp
-  cmd_paper.cpp
+  cmd_identify.cpp
   cmd_serve.cpp
-  cmd_testbed.cpp
 )
 set_target_properties(musel_cli PROPERTIES OUTPUT_NAME musel)
-target_link_libraries(musel_cli PRIVATE musel::testbed CLI11::CLI11 nlohmann_json::nlohmann_json
+target_compile_options(musel_cli PRIVATE ${MUSEL_WARNINGS})
+target_link_libraries(musel_cli PRIVATE musel::musel CLI11::CLI11 nlohmann_json::nlohmann_json
                                         fmt::fmt)
+if(MUSEL_BUILD_ROBOT)
+  target_sources(musel_cli PRIVATE cmd_robot.cpp cmd_paper.cpp cmd_testbed.cpp)
+  target_link_libraries(musel_cli PRIVATE musel::robot)
+  target_compile_definitions(musel_cli PRIVATE MUSEL_WITH_ROBOT=1)
+endif()
 install(TARGETS musel_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

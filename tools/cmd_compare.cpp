@@ -5,6 +5,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/io/supervisor_file.hpp"
 #include "musel/measure/measure.hpp"
 #include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"
@@ -138,9 +139,7 @@ void register_compare(CLI::App& app) {
                   "'musel synthesize --json'");
   cmd->add_option("--costs", a->costs,
                   "CSV of event costs state,event,cost (overrides the model's)");
-  cmd->add_option("--convention", a->convention, "redistribute or selfloop")
-      ->check(CLI::IsMember({"redistribute", "selfloop"}))
-      ->capture_default_str();
+  add_convention_option(*cmd, a->convention, "redistribute or selfloop");
   cmd->add_flag("--open-loop", a->open_loop, "Include the unsupervised plant");
   cmd->add_flag("--optimal", a->optimal, "Include the optimal supervisor (synthesised)");
   cmd->add_flag("--paper", a->paper, "Include the paper's supervisor (synthesised)");

@@ -5,7 +5,9 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/io/dot.hpp"
 #include "musel/io/prism.hpp"
+#include "musel/io/supervisor_file.hpp"
 #include "musel/synth/supervisor.hpp"
 
 namespace musel::cli {
@@ -113,9 +115,7 @@ void register_export(CLI::App& app) {
   cmd->add_option("--supervisor", a->supervisor_file,
                   "Export the closed loop of this supervisor (model file or policy JSON)");
   cmd->add_flag("--mdp", a->mdp, "Export the plant's decision process as an MDP (prism only)");
-  cmd->add_option("--convention", a->convention, "redistribute or selfloop")
-      ->check(CLI::IsMember({"redistribute", "selfloop"}))
-      ->capture_default_str();
+  add_convention_option(*cmd, a->convention, "redistribute or selfloop");
   cmd->add_flag("--single", a->single, "MDP: only choices with one controllable event enabled");
   cmd->add_flag("--allow-deadlock", a->allow_deadlock,
                 "MDP: also the choice that disables everything at states without "

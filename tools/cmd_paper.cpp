@@ -7,7 +7,7 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "musel/error.hpp"
-#include "musel/report/paper.hpp"
+#include "musel/robot/report/paper.hpp"
 
 namespace musel::cli {
 
@@ -25,23 +25,15 @@ struct paper_args {
   common_options common;
 };
 
+// A contender: every statistic (statistics_to_json), its size, and "cumulative", the name
+// docs/paper.md gives cumulative_performance.
 nlohmann::json supervisor_json(const paper_supervisor& s) {
-  const mission_statistics& st = s.stats;
-  return {{"name", s.name},
-          {"states", s.states},
-          {"transitions", s.transitions},
-          {"mu_initial", s.mu_initial},
-          {"missions", st.missions},
-          {"cumulative", st.cumulative_performance()},
-          {"units_found", st.units_found},
-          {"proceed_to_supply", st.proceed_to_supply},
-          {"finish_supply", st.finish_supply},
-          {"fights", st.fights},
-          {"wins", st.wins},
-          {"robots_lost", st.robots_lost},
-          {"returned", st.returned},
-          {"aborts", st.aborts},
-          {"unmodelled", st.unmodelled}};
+  nlohmann::json j = statistics_to_json(s.stats);
+  j["states"] = s.states;
+  j["transitions"] = s.transitions;
+  j["mu_initial"] = s.mu_initial;
+  j["cumulative"] = s.stats.cumulative_performance();
+  return j;
 }
 
 nlohmann::json optional_json(const std::optional<std::size_t>& v) {

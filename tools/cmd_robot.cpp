@@ -1,6 +1,6 @@
-// musel identify / simulate / evaluate: the robot scenario of Section V of the paper —
-// event-cost identification from traces, the mission simulator with a supervisor in the loop,
-// and Table III / Figure 5 over common random numbers.
+// musel simulate / evaluate: the robot scenario of Section V of the paper — the mission
+// simulator with a supervisor in the loop, and Table III / Figure 5 over common random numbers
+// (the experiment pipeline, robot/experiment/).
 #include <fmt/format.h>
 #include <unistd.h>
 
@@ -8,24 +8,19 @@
 
 #include "commands.hpp"
 #include "common.hpp"
-#include "musel/identify/identify.hpp"
+#include "musel/io/identification.hpp"
 #include "musel/io/model_file.hpp"
-#include "musel/sim/evaluate.hpp"
-#include "musel/sim/simulator.hpp"
+#include "musel/io/supervisor_file.hpp"
+#include "musel/io/traces.hpp"
+#include "musel/robot/experiment/experiment.hpp"
+#include "musel/robot/sim/evaluate.hpp"
+#include "musel/robot/sim/simulator.hpp"
 #include "musel/supcon/supcon.hpp"
 #include "musel/synth/synthesize.hpp"
 
 namespace musel::cli {
 
 namespace {
-
-// "STATE:EVENT" (split at the last colon: state names of composed plants contain '|').
-std::pair<std::string, std::string> split_entry(const std::string& text) {
-  const std::size_t colon = text.rfind(':');
-  if (colon == std::string::npos || colon == 0 || colon + 1 == text.size())
-    throw usage_error(fmt::format("--track '{}': expected STATE:EVENT", text));
-  return {text.substr(0, colon), text.substr(colon + 1)};
-}
 
 // "NAME=FILE", or just FILE (named by its stem).
 std::pair<std::string, std::filesystem::path> split_named(const std::string& text) {
@@ -34,145 +29,6 @@ std::pair<std::string, std::filesystem::path> split_named(const std::string& tex
   if (eq == 0 || eq + 1 == text.size())
     throw usage_error(fmt::format("'{}': expected NAME=FILE or FILE", text));
   return {text.substr(0, eq), text.substr(eq + 1)};
-}
-
-nlohmann::json identification_json(const identification& id) {
-  const automaton& g = id.plant;
-  nlohmann::json j;
-  j["missions"] = id.missions;
-  j["events"] = id.events;
-  j["resyncs"] = id.resyncs;
-  j["theta"] = id.theta;
-  j["alpha"] = id.alpha;
-  j["states"] = g.num_states();
-  j["visited"] = g.num_states() - id.unvisited.size();
-  j["min_visits"] = id.min_visits();
-  j["worst_epsilon"] = id.min_visits() ? nlohmann::json(id.worst_epsilon()) : nlohmann::json();
-  j["unobserved_transitions"] = id.unobserved;
-  nlohmann::json per_state = nlohmann::json::array();
-  for (state_id q = 0; q < g.num_states(); ++q) {
-    per_state.push_back(
-        {{"state", g.state_name(q)},
-         {"visits", id.visits[q]},
-         {"unmodelled", id.others[q]},
-         {"epsilon", id.visits[q] ? nlohmann::json(id.epsilon[q]) : nlohmann::json(nullptr)}});
-  }
-  j["per_state"] = per_state;
-  nlohmann::json un = nlohmann::json::array();
-  for (const auto& u : id.unmodelled)
-    un.push_back({{"state", g.state_name(u.state)},
-                  {"event", u.event},
-                  {"count", u.count},
-                  {"in_alphabet", u.in_alphabet},
-                  {"first_line", u.first_line}});
-  j["unmodelled"] = un;
-  nlohmann::json unv = nlohmann::json::array();
-  for (state_id q : id.unvisited) unv.push_back(g.state_name(q));
-  j["unvisited"] = unv;
-  return j;
-}
-
-void print_identification(const identification& id, const identify_options& o) {
-  const automaton& g = id.plant;
-  std::cout << fmt::format(
-      "replayed {} missions, {} events ({} restarts from the initial state); theta {}\n",
-      id.missions, id.events, id.resyncs, id.theta);
-  std::cout << fmt::format("visited {} of {} states; fewest visits {}",
-                           g.num_states() - id.unvisited.size(), g.num_states(), id.min_visits());
-  if (id.min_visits())
-    std::cout << fmt::format(" (Hoeffding accuracy {:.4f} at confidence {})", id.worst_epsilon(),
-                             1.0 - id.alpha);
-  std::cout << '\n';
-  const std::size_t need = hoeffding_visits(0.02, o.alpha);
-  std::size_t below = 0;
-  for (state_id q = 0; q < g.num_states(); ++q) below += id.visits[q] < need;
-  std::cout << fmt::format("{} states have fewer than the {} visits that give accuracy 0.02\n",
-                           below, need);
-  std::vector<state_id> order(g.num_states());
-  for (state_id q = 0; q < g.num_states(); ++q) order[q] = q;
-  std::stable_sort(order.begin(), order.end(),
-                   [&](state_id a, state_id b) { return id.visits[a] > id.visits[b]; });
-  std::cout << "\nvisits per state (most visited first), Hoeffding accuracy:\n";
-  for (state_id q : order) {
-    if (id.visits[q] == 0) continue;
-    std::cout << fmt::format("  {:>8}  {:.4f}  {}\n", id.visits[q], id.epsilon[q], g.state_name(q));
-  }
-  if (!id.unmodelled.empty()) {
-    std::cout << fmt::format("\nunmodelled events ({}; counted into theta of their state):\n",
-                             id.unmodelled.size());
-    for (const auto& u : id.unmodelled)
-      std::cout << fmt::format("  {:>8}  {} at {}{} (first on line {})\n", u.count, u.event,
-                               g.state_name(u.state), u.in_alphabet ? "" : " [not a model event]",
-                               u.first_line);
-  }
-  if (!id.unvisited.empty()) {
-    std::cout << fmt::format("\nunvisited states ({}; fallback '{}'):\n", id.unvisited.size(),
-                             to_string(o.fallback));
-    const std::size_t limit = 30;
-    for (std::size_t i = 0; i < id.unvisited.size() && i < limit; ++i)
-      std::cout << "  " << g.state_name(id.unvisited[i]) << '\n';
-    if (id.unvisited.size() > limit)
-      std::cout << fmt::format("  ... and {} more (--json lists them all)\n",
-                               id.unvisited.size() - limit);
-  }
-  if (id.unobserved)
-    std::cout << fmt::format(
-        "\n{} transitions of visited states were never observed (estimate 0)\n", id.unobserved);
-}
-
-// ---- identify ------------------------------------------------------------------------------
-
-struct identify_args {
-  std::filesystem::path model;
-  std::filesystem::path traces;
-  std::optional<std::filesystem::path> output;
-  std::optional<std::filesystem::path> history;
-  double theta = 0.01;
-  double alpha = 0.05;
-  bool restart = false;
-  std::string fallback = "uniform";
-  std::vector<std::string> track;
-  common_options common;
-};
-
-void run_identify(const identify_args& a) {
-  automaton plant = build_plant(read_model(a.model));
-  identify_options o;
-  o.theta = a.theta;
-  o.alpha = a.alpha;
-  o.restart_each_line = a.restart;
-  o.fallback = parse_unvisited_fallback(a.fallback);
-  for (const auto& t : a.track) o.track.push_back(split_entry(t));
-  identification id = identify(plant, read_traces(a.traces), o);
-  if (a.output) write_file_atomically(*a.output, to_costs_csv(id.plant));
-  if (a.history) write_file_atomically(*a.history, history_csv(id));
-  for (const auto& u : id.unmodelled)
-    if (!u.in_alphabet)
-      warn(a.common,
-           fmt::format("'{}' is not an event of the model ({}, first on line {}); "
-                       "counted as unmodelled{}",
-                       u.event,
-                       u.count == 1 ? std::string("once") : fmt::format("{} times", u.count),
-                       u.first_line, did_you_mean(u.event, plant.events().names())));
-  const auto totals = total_costs(id.plant);
-  const std::size_t full_rows =
-      std::count_if(totals.begin(), totals.end(), [](double t) { return t >= 1.0; });
-  if (full_rows)
-    warn(a.common, fmt::format("{} states have total cost 1 (theta 0 and no exit observed): the "
-                               "measure needs theta > 0",
-                               full_rows));
-  if (a.common.json) {
-    nlohmann::json j = identification_json(id);
-    j["model"] = a.model.string();
-    j["traces"] = a.traces.string();
-    if (a.output) j["output"] = a.output->string();
-    if (a.history) j["history"] = a.history->string();
-    print_json(j);
-    return;
-  }
-  print_identification(id, o);
-  if (a.output) std::cout << fmt::format("\ncosts written to {}\n", a.output->string());
-  if (a.history) std::cout << fmt::format("history written to {}\n", a.history->string());
 }
 
 // ---- simulate ------------------------------------------------------------------------------
@@ -188,32 +44,6 @@ struct simulate_args {
   std::string convention = "redistribute";
   common_options common;
 };
-
-nlohmann::json row_json(const mission_statistics& r) {
-  return {{"name", r.name},
-          {"missions", r.missions},
-          {"units_found", r.units_found},
-          {"proceed_to_supply", r.proceed_to_supply},
-          {"proceed_ratio", r.proceed_ratio()},
-          {"finish_supply", r.finish_supply},
-          {"fail_supply", r.fail_supply},
-          {"enemies_found", r.enemies_found},
-          {"fights", r.fights},
-          {"wins", r.wins},
-          {"robots_lost", r.robots_lost},
-          {"destroyed", r.destroyed},
-          {"stranded", r.stranded},
-          {"returned", r.returned},
-          {"timeouts", r.timeouts},
-          {"aborts", r.aborts},
-          {"events", r.events},
-          {"unmodelled", r.unmodelled},
-          {"waits", r.waits},
-          {"resyncs", r.resyncs},
-          {"mission_time", r.mission_time},
-          {"mu_initial", r.mu_initial ? nlohmann::json(*r.mu_initial) : nlohmann::json(nullptr)},
-          {"cumulative_performance", r.cumulative_performance()}};
-}
 
 nlohmann::json unmodelled_json(const simulator& sim, const run_result& r) {
   nlohmann::json un = nlohmann::json::array();
@@ -262,7 +92,7 @@ void run_simulate(const simulate_args& a) {
                                {"seed", std::to_string(a.seed)}}));
   }
   if (a.common.json) {
-    nlohmann::json j = row_json(ev.rows.front());
+    nlohmann::json j = statistics_to_json(ev.rows.front());
     j["scenario"] = a.scenario_file.string();
     j["model"] = a.model.string();
     j["seed"] = a.seed;
@@ -302,85 +132,80 @@ struct evaluate_args {
 void run_evaluate(const evaluate_args& a) {
   automaton plant = build_plant(read_model(a.model));
   simulator sim(read_scenario(a.scenario_file), plant);
-  const convention conv = parse_convention(a.convention);
+  simulator_engine engine(sim);
+
+  experiment_options o;
+  o.conv = parse_convention(a.convention);
+  if (a.costs) {
+    o.costed_plant = plant;
+    apply_costs(*o.costed_plant, read_costs_csv(*a.costs));
+  }
+  o.identify_missions = a.identify_missions;
+  o.identify_seed = a.identify_seed.value_or(a.seed + 1);
+  o.identify.theta = a.theta;
+  if (a.no_null) o.null_name.reset();
+  if (a.no_paper) o.paper_name.reset();
+  if (a.no_optimal) o.optimal_name.reset();
+  std::vector<std::string> spec_files;
+  for (const auto& text : a.specs) {
+    auto [name, file] = split_named(text);
+    o.specs.emplace_back(name, build_plant(read_model(file)));
+    spec_files.push_back(file.string());
+  }
+  for (const auto& text : a.supervisors) {
+    auto [name, file] = split_named(text);
+    o.supervisors.emplace_back(name, read_supervisor(plant, file));
+  }
+  if (!o.null_name && o.specs.empty() && o.supervisors.empty() && !o.paper_name && !o.optimal_name)
+    throw usage_error("nothing to evaluate: every contender was left out");
+  o.evaluate_missions = a.missions;
+  o.seed = a.seed;
+  const experiment_plan plan = plan_experiment(engine, o);
 
   nlohmann::json j;
-  automaton costed;
-  if (a.costs) {
-    costed = plant;
-    apply_costs(costed, read_costs_csv(*a.costs));
-    j["costs"] = a.costs->string();
-  } else {
-    identify_options io;
-    io.theta = a.theta;
-    const std::uint64_t id_seed = a.identify_seed.value_or(a.seed + 1);
-    identification id = identify_by_simulation(sim, a.identify_missions, id_seed, io);
-    costed = id.plant;
-    j["identification"] = identification_json(id);
-    j["identification"].erase("per_state");
-    j["identification"]["seed"] = id_seed;
+  if (a.costs) j["costs"] = a.costs->string();
+  if (plan.id) {
+    const identification& id = *plan.id;
+    j["identification"] = identification_to_json(id, false);
+    j["identification"]["seed"] = o.identify_seed;
     if (!a.common.json)
       std::cout << fmt::format(
           "identified the costs from {} open-plant missions (seed {}): {} events, {} of {} "
           "states visited, fewest visits {}, {} unmodelled events\n",
-          id.missions, id_seed, id.events, plant.num_states() - id.unvisited.size(),
+          id.missions, o.identify_seed, id.events, plant.num_states() - id.unvisited.size(),
           plant.num_states(), id.min_visits(), id.unmodelled.size());
   }
-  validate_costs(costed);
-
-  std::vector<contender> cs;
   nlohmann::json sizes = nlohmann::json::object();
-  if (!a.no_null) {
-    cs.push_back(null_contender(costed));
-    sizes["G"] = plant.num_states();
-  }
-  for (const auto& text : a.specs) {
-    auto [name, file] = split_named(text);
-    supcon_result s = supcon(plant, build_plant(read_model(file)));
-    if (s.supervisor.num_states() == 0)
-      throw model_error(
-          fmt::format("{}: the supremal controllable sublanguage is empty", file.string()));
-    sizes[name] = s.supervisor.num_states();
+  if (o.null_name) sizes[*o.null_name] = plant.num_states();
+  for (std::size_t i = 0; i < o.specs.size(); ++i) {
+    const automaton& s = plan.supcon[i].supervisor;
+    sizes[o.specs[i].first] = s.num_states();
     if (!a.common.json)
-      std::cout << fmt::format("{}: supcon of {} has {} states, {} transitions\n", name,
-                               file.string(), s.supervisor.num_states(),
-                               s.supervisor.num_transitions());
-    cs.push_back(supervisor_contender(sim, costed, supervisor{s.supervisor}, name, conv));
-  }
-  for (const auto& text : a.supervisors) {
-    auto [name, file] = split_named(text);
-    cs.push_back(supervisor_contender(sim, costed, read_supervisor(plant, file), name, conv));
+      std::cout << fmt::format("{}: supcon of {} has {} states, {} transitions\n", o.specs[i].first,
+                               spec_files[i], s.num_states(), s.num_transitions());
   }
   nlohmann::json synth = nlohmann::json::object();
-  auto synthesised = [&](synthesis_rule rule, const std::string& name) {
-    synthesis_options o;
-    o.rule = rule;
-    o.conv = conv;
-    synthesis_result r = synthesize(costed, o);
+  auto synthesised = [&](const std::optional<synthesis_result>& r, const std::string& name) {
+    if (!r) return;
     nlohmann::json mus = nlohmann::json::array();
-    for (const auto& it : r.iterations) mus.push_back(it.mu_initial);
-    synth[name] = {{"rule", to_string(rule)},
-                   {"iterations", r.iterations.size()},
+    for (const auto& it : r->iterations) mus.push_back(it.mu_initial);
+    synth[name] = {{"rule", to_string(r->rule)},
+                   {"iterations", r->iterations.size()},
                    {"mu_initial", mus},
-                   {"converged", r.converged},
-                   {"certificate", r.certificate}};
+                   {"converged", r->converged},
+                   {"certificate", r->certificate}};
     if (!a.common.json) {
       std::string row;
-      for (const auto& it : r.iterations) row += fmt::format(" {:.4f}", it.mu_initial);
-      std::cout << fmt::format("{} ({} rule): mu(initial) by iteration:{}\n", name, to_string(rule),
-                               row);
+      for (const auto& it : r->iterations) row += fmt::format(" {:.4f}", it.mu_initial);
+      std::cout << fmt::format("{} ({} rule): mu(initial) by iteration:{}\n", name,
+                               to_string(r->rule), row);
     }
-    for (const auto& w : r.warnings) warn(a.common, name + ": " + w);
-    cs.push_back(supervisor_contender(sim, costed, supervisor{r.policy}, name, conv));
+    for (const auto& w : r->warnings) warn(a.common, name + ": " + w);
   };
-  if (!a.no_paper) synthesised(synthesis_rule::paper, "S*");
-  if (!a.no_optimal) synthesised(synthesis_rule::optimal, "optimal");
-  if (cs.empty()) throw usage_error("nothing to evaluate: every contender was left out");
+  if (o.paper_name) synthesised(plan.paper_rule, *o.paper_name);
+  if (o.optimal_name) synthesised(plan.optimal_rule, *o.optimal_name);
 
-  evaluation_options eo;
-  eo.missions = a.missions;
-  eo.seed = a.seed;
-  evaluation ev = evaluate_supervisors(sim, cs, eo);
+  evaluation ev = evaluate_plan(engine, plan, o);
   if (a.figure) write_file_atomically(*a.figure, cumulative_csv(ev));
 
   if (a.common.json) {
@@ -388,12 +213,12 @@ void run_evaluate(const evaluate_args& a) {
     j["model"] = a.model.string();
     j["missions"] = ev.missions;
     j["seed"] = ev.seed;
-    j["convention"] = to_string(conv);
+    j["convention"] = to_string(o.conv);
     j["synthesis"] = synth;
     j["supervisor_states"] = sizes;
     nlohmann::json rows = nlohmann::json::array();
     for (std::size_t i = 0; i < ev.rows.size(); ++i) {
-      nlohmann::json row = row_json(ev.rows[i]);
+      nlohmann::json row = statistics_to_json(ev.rows[i]);
       row["unmodelled_events"] = unmodelled_json(sim, ev.runs[i]);
       rows.push_back(row);
     }
@@ -403,7 +228,7 @@ void run_evaluate(const evaluate_args& a) {
     print_json(j);
     return;
   }
-  std::cout << fmt::format("\nTable III ({} convention):\n", to_string(conv)) << table_text(ev);
+  std::cout << fmt::format("\nTable III ({} convention):\n", to_string(o.conv)) << table_text(ev);
   for (const auto& r : ev.runs) print_unmodelled(sim, r);
   if (!a.common.quiet && isatty(STDERR_FILENO))
     std::cerr << fmt::format("musel: {} contenders x {} missions in {:.3f} s\n", ev.rows.size(),
@@ -412,29 +237,6 @@ void run_evaluate(const evaluate_args& a) {
 }
 
 }  // namespace
-
-void register_identify(CLI::App& app) {
-  auto a = std::make_shared<identify_args>();
-  CLI::App* cmd = app.add_subcommand(
-      "identify", "Estimate the event costs of a model from event traces (one mission per line)");
-  cmd->add_option("model", a->model, "Model file (.yaml, .json, .gen)")->required();
-  cmd->add_option("traces", a->traces, "Trace file: one mission per line, events by name")
-      ->required();
-  cmd->add_option("--theta", a->theta, "Residue kept at every state for unmodelled events")
-      ->capture_default_str();
-  cmd->add_option("--alpha", a->alpha, "Confidence 1 - alpha of the Hoeffding accuracies")
-      ->capture_default_str();
-  cmd->add_flag("--restart-each-line", a->restart,
-                "Each line is a walk from the initial state; its end is an exit from the model");
-  cmd->add_option("--unvisited", a->fallback, "Costs of unvisited states: uniform or zero")
-      ->capture_default_str();
-  cmd->add_option("--track", a->track,
-                  "STATE:EVENT whose convergence goes to --history (default: six busy entries)");
-  cmd->add_option("-o,--output", a->output, "Write the costs as CSV state,event,cost");
-  cmd->add_option("--history", a->history, "Write the convergence of tracked entries as CSV");
-  add_common_options(*cmd, a->common);
-  cmd->callback([a] { run_identify(*a); });
-}
 
 void register_simulate(CLI::App& app) {
   auto a = std::make_shared<simulate_args>();
@@ -446,8 +248,7 @@ void register_simulate(CLI::App& app) {
   cmd->add_option("--supervisor", a->supervisor_file,
                   "Policy JSON (musel synthesize) or supervisor model; default: the open plant");
   cmd->add_option("--costs", a->costs, "Event costs CSV, to report mu at the initial state");
-  cmd->add_option("--convention", a->convention, "redistribute or selfloop (for mu)")
-      ->capture_default_str();
+  add_convention_option(*cmd, a->convention, "redistribute or selfloop (for mu)");
   cmd->add_option("--missions", a->missions, "Number of missions")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Seed of the random streams")->capture_default_str();
   cmd->add_option("--trace", a->trace, "Write the event traces, one mission per line");
@@ -476,7 +277,7 @@ void register_evaluate(CLI::App& app) {
   cmd->add_flag("--no-null", a->no_null, "Leave out the open plant G");
   cmd->add_flag("--no-paper", a->no_paper, "Leave out S* (the paper's rule)");
   cmd->add_flag("--no-optimal", a->no_optimal, "Leave out the exact optimum");
-  cmd->add_option("--convention", a->convention, "redistribute or selfloop")->capture_default_str();
+  add_convention_option(*cmd, a->convention, "redistribute or selfloop");
   cmd->add_option("--missions", a->missions, "Missions per contender")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Seed of the evaluation missions")->capture_default_str();
   cmd->add_option("--figure", a->figure, "Write Figure 5 (cumulative performance) as CSV");

@@ -10,6 +10,7 @@
 #include "common.hpp"
 #include "musel/dcm/server.hpp"
 #include "musel/error.hpp"
+#include "musel/io/supervisor_file.hpp"
 #include "musel/synth/supervisor.hpp"
 
 namespace musel::cli {
@@ -114,10 +115,8 @@ void register_serve(CLI::App& app) {
   cmd->add_option("--decide", a->decide, "How commands are chosen: sample, uniform or best")
       ->check(CLI::IsMember({"sample", "uniform", "best"}))
       ->capture_default_str();
-  cmd->add_option("--convention", a->convention,
-                  "Closed-loop costs for --decide best: redistribute or selfloop")
-      ->check(CLI::IsMember({"redistribute", "selfloop"}))
-      ->capture_default_str();
+  add_convention_option(*cmd, a->convention,
+                        "Closed-loop costs for --decide best: redistribute or selfloop");
   cmd->add_option("--host", a->host,
                   "Address to listen on (loopback by default: the protocol has no "
                   "authentication)")

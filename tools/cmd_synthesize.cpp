@@ -6,7 +6,9 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/io/dot.hpp"
 #include "musel/io/model_file.hpp"
+#include "musel/io/supervisor_file.hpp"
 #include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"
 
@@ -99,8 +101,7 @@ void run_synthesize(const synthesize_args& a) {
     j["mu"] = r.mu;
     j["initial"] = plant.state_name(q0);
     j["mu_initial"] = r.mu[q0];
-    j["enabled"] = nlohmann::json::object();
-    for (const auto& [s, names] : enabled) j["enabled"][plant.state_name(s)] = names;
+    j["enabled"] = state_feedback_to_json(plant, r.policy)["enabled"];
     j["converged"] = r.converged;
     j["certificate"] = r.certificate;
     j["certificate_state"] = r.certificate_state == no_state
@@ -162,10 +163,8 @@ void register_synthesize(CLI::App& app) {
                   "optimal (policy iteration) or paper (Section IV as published)")
       ->check(CLI::IsMember({"optimal", "paper"}))
       ->capture_default_str();
-  cmd->add_option("--convention", a->convention,
-                  "Cost of disabled events: redistribute (the paper's) or selfloop")
-      ->check(CLI::IsMember({"redistribute", "selfloop"}))
-      ->capture_default_str();
+  add_convention_option(*cmd, a->convention,
+                        "Cost of disabled events: redistribute (the paper's) or selfloop");
   cmd->add_flag("--single", a->single,
                 "Exactly one controllable event enabled per state (Theorem 4.2's action space)");
   cmd->add_flag("--allow-deadlock", a->allow_deadlock,

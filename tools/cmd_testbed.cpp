@@ -1,6 +1,6 @@
 // musel robot: the robot process of the physical test bed (docs/testbed.md). The Enki arena
 // and the continuous control module run here; every event and decision goes over TCP to a DES
-// control module (musel serve). A thin layer over run_mission of musel/enki/runner.hpp.
+// control module (musel serve). A thin layer over run_mission of musel/robot/enki/runner.hpp.
 #include <fmt/format.h>
 
 #include <chrono>
@@ -11,12 +11,13 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "musel/dcm/client.hpp"
-#include "musel/enki/arena.hpp"
-#include "musel/enki/runner.hpp"
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
-#include "musel/sim/simulator.hpp"
-#include "musel/testbed/testbed.hpp"
+#include "musel/robot/enki/arena.hpp"
+#include "musel/robot/enki/runner.hpp"
+#include "musel/robot/report/snapshot.hpp"
+#include "musel/robot/sim/simulator.hpp"
+#include "musel/robot/testbed/testbed.hpp"
 
 namespace musel::cli {
 

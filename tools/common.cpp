@@ -62,4 +62,10 @@ std::string number(double v) {
   return fmt::format("{}", v);
 }
 
+CLI::Option* add_convention_option(CLI::App& cmd, std::string& value, const std::string& help) {
+  return cmd.add_option("--convention", value, help)
+      ->check(CLI::IsMember({"redistribute", "selfloop"}))
+      ->capture_default_str();
+}
+
 }  // namespace musel::cli

@@ -36,6 +36,10 @@ void add_common_options(CLI::App& cmd, common_options& options);
 automaton load_plant(const std::filesystem::path& model_file,
                      const std::optional<std::filesystem::path>& costs_csv = {});
 
+/// Adds --convention (redistribute or selfloop) to a subcommand; another value is a usage
+/// error (exit 2), as for every option with a fixed set of values.
+CLI::Option* add_convention_option(CLI::App& cmd, std::string& value, const std::string& help);
+
 /// Prints one JSON object on stdout (pretty, with a final newline).
 void print_json(const nlohmann::json& j);
 

@@ -29,11 +29,13 @@ int main(int argc, char** argv) {
   register_compare(app);
   register_export(app);
   register_identify(app);
+  register_serve(app);
+#ifdef MUSEL_WITH_ROBOT
   register_simulate(app);
   register_evaluate(app);
   register_paper(app);
-  register_serve(app);
   register_robot(app);
+#endif
 
   // CLI11 reports an unknown command as "a subcommand is required": say what is wrong.
   if (argc > 1 && argv[1][0] != '-') {

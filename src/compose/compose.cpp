@@ -8,6 +8,8 @@
 #include <unordered_map>
 
 #include "musel/error.hpp"
+#include "util/hash.hpp"
+#include "util/memory.hpp"
 
 #ifdef __linux__
 #include <sys/mman.h>
@@ -93,15 +95,7 @@ event_merge merge_events(std::span<const automaton* const> parts) {
   return m;
 }
 
-// murmur3's 64-bit finaliser: a bijection with full avalanche.
-inline std::uint64_t fmix64(std::uint64_t x) {
-  x ^= x >> 33;
-  x *= 0xff51afd7ed558ccdULL;
-  x ^= x >> 33;
-  x *= 0xc4ceb9fe1a85ec53ULL;
-  x ^= x >> 33;
-  return x;
-}
+using detail::fmix64;
 
 // Two 32-bit components per round, so a pair is hashed by one bijective mix (no collisions
 // of the full 64-bit hash at all for binary products).
@@ -120,16 +114,7 @@ inline std::uint64_t hash_tuple(const state_id* t, std::size_t n) {
 // faults. Growth is by doubling, as std::vector does, but done here so that the advice comes
 // before the new block is first touched.
 void advise_huge(void* data, std::size_t bytes) {
-#ifdef __linux__
-  constexpr std::uintptr_t huge = std::uintptr_t{1} << 21;
-  if (bytes < 2 * huge) return;
-  const auto begin = (reinterpret_cast<std::uintptr_t>(data) + huge - 1) & ~(huge - 1);
-  const auto end = reinterpret_cast<std::uintptr_t>(data) + bytes;
-  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-#else
-  (void)data;
-  (void)bytes;
-#endif
+  detail::advise_huge_pages(data, bytes);
 }
 
 template <class T>

@@ -14,6 +14,8 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "musel/error.hpp"
+
 namespace musel {
 
 namespace {
@@ -269,6 +271,20 @@ dcm_reply tcp_link::decide(std::span<const std::string> offered) {
   json j{{"type", "decide"}};
   if (!offered.empty()) j["offered"] = offer_json(offered);
   return call(dump(j));
+}
+
+dcm_load_reply tcp_link::load(const std::string& file) {
+  const nlohmann::json reply = nlohmann::json::parse(
+      request(nlohmann::json{{"type", "load"}, {"supervisor", file}}.dump()), nullptr, false);
+  if (reply.is_discarded() || !reply.is_object())
+    throw dcm_unavailable("the DCM's answer to load is not a JSON object");
+  if (reply.value("type", "") != "loaded")
+    throw model_error(fmt::format("the DCM did not load {}: {}", file,
+                                  reply.value("message", std::string("no message"))));
+  dcm_load_reply r;
+  r.supervisor = reply.value("supervisor", "");
+  r.generation = reply.value("generation", std::uint64_t{0});
+  return r;
 }
 
 }  // namespace musel

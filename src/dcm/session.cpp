@@ -8,8 +8,11 @@
 #include <limits>
 
 #include "musel/error.hpp"
+#include "musel/io/supervisor_file.hpp"
 #include "musel/measure/measure.hpp"
-#include "musel/sim/policy.hpp"
+#include "musel/policy/policy.hpp"
+#include "util/random.hpp"
+#include "util/timer.hpp"
 
 namespace musel {
 
@@ -241,8 +244,7 @@ dcm_stats dcm::stats() const {
   s.counts.decided = decided_list(plant_, controllable_, [&](event_id e) {
     return decided_[e].load(std::memory_order_relaxed);
   });
-  s.uptime_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  s.uptime_seconds = detail::seconds_since(started_);
   auto c = current();
   s.supervisor = c->name;
   s.generation = c->generation;
@@ -359,9 +361,9 @@ std::optional<event_id> dcm_session::choose() {
     case decide_mode::uniform:
       return uniform_choice(candidates_, rng_);
     case decide_mode::sample: {
-      // One draw, as uniform_choice, and the 53-bit conversion by hand: the same decisions
-      // with every standard library (uniform_real_distribution is not specified exactly).
-      const double u = static_cast<double>(rng_() >> 11) * 0x1.0p-53;
+      // One draw, as uniform_choice, and the portable conversion: the same decisions with every
+      // standard library (uniform_real_distribution is not specified exactly).
+      const double u = detail::uniform01(rng_);
       if (candidates_.empty()) return std::nullopt;
       double total = 0.0;
       for (double w : weights_) total += w;

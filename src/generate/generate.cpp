@@ -8,16 +8,13 @@
 #include <unordered_set>
 
 #include "musel/error.hpp"
+#include "util/random.hpp"
 
 namespace musel {
 
 namespace {
 
-// The std distributions are implementation-defined; these conversions are not, so a seed
-// gives the same automaton with every standard library.
-double uniform01(std::mt19937_64& rng) {
-  return static_cast<double>(rng() >> 11) * 0x1.0p-53;  // [0, 1)
-}
+using detail::uniform01;  // portable, so a seed gives the same automaton everywhere
 
 // Uniform in [0, bound) for bound ≤ 2^32, without modulo bias (Lemire's multiply-and-reject
 // on the top 32 bits of the generator's output).

@@ -1,4 +1,4 @@
-// Identification of event costs from traces (BACKGROUND §5).
+// Identification of event costs from traces (docs/theory.md §5).
 #include "musel/identify/identify.hpp"
 
 #include <fmt/format.h>
@@ -138,18 +138,6 @@ std::size_t replay(const automaton& plant, const std::vector<mission_trace>& tra
     if (restart_each_line) other(q, std::string(), m.line);
   }
   return resyncs;
-}
-
-std::string csv_field(const std::string& s) {
-  if (s.find_first_of(",\"\n\r") == std::string::npos && !s.empty() && s.front() != ' ' &&
-      s.back() != ' ' && s.front() != '#')
-    return s;
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"') out += '"';
-    out += c;
-  }
-  return out + "\"";
 }
 
 }  // namespace
@@ -296,30 +284,6 @@ identification identify(const automaton& plant, const std::vector<mission_trace>
   id.plant = plant;
   id.plant.set_costs(est.costs(options.fallback));
   return id;
-}
-
-std::string to_costs_csv(const automaton& g) {
-  if (!g.has_costs()) throw model_error("to_costs_csv: the automaton has no event costs");
-  std::string out = "state,event,cost\n";
-  for (state_id q = 0; q < g.num_states(); ++q) {
-    const std::string s = csv_field(g.state_name(q));
-    for (std::size_t t = g.offsets()[q]; t < g.offsets()[q + 1]; ++t) {
-      out += fmt::format("{},{},{}\n", s, csv_field(g.events().name(g.transitions()[t].event)),
-                         g.costs()[t]);
-    }
-  }
-  return out;
-}
-
-std::string history_csv(const identification& id) {
-  std::string out = "state,event,visits,step,estimate\n";
-  for (const entry_history& h : id.history) {
-    const std::string s = csv_field(id.plant.state_name(h.state));
-    const std::string e = csv_field(id.plant.events().name(h.event));
-    for (std::size_t i = 0; i < h.visits.size(); ++i)
-      out += fmt::format("{},{},{},{},{}\n", s, e, h.visits[i], h.step[i], h.estimate[i]);
-  }
-  return out;
 }
 
 }  // namespace musel

@@ -13,6 +13,8 @@
 #include <vector>
 
 #include "musel/io/model_file.hpp"
+#include "util/files.hpp"
+#include "util/text.hpp"
 
 namespace musel {
 
@@ -195,13 +197,21 @@ std::vector<cost_entry> parse_costs_csv(const std::string& text, const std::stri
 }
 
 std::vector<cost_entry> read_costs_csv(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::ostringstream text;
-  if (in) text << in.rdbuf();
-  if (!in || in.bad()) {
-    throw parse_error(diagnostic{file.string(), 0, 0, "cannot read the costs file"});
+  return parse_costs_csv(detail::read_file(file, "the costs file"), file.string());
+}
+
+std::string to_costs_csv(const automaton& g) {
+  if (!g.has_costs()) throw model_error("to_costs_csv: the automaton has no event costs");
+  std::string out = "state,event,cost\n";
+  for (state_id q = 0; q < g.num_states(); ++q) {
+    const std::string s = detail::csv_field(g.state_name(q));
+    for (std::size_t t = g.offsets()[q]; t < g.offsets()[q + 1]; ++t) {
+      out +=
+          fmt::format("{},{},{}\n", s, detail::csv_field(g.events().name(g.transitions()[t].event)),
+                      g.costs()[t]);
+    }
   }
-  return parse_costs_csv(text.str(), file.string());
+  return out;
 }
 
 void apply_costs(automaton& g, const std::vector<cost_entry>& costs) {

@@ -1,6 +1,8 @@
 // Graphviz DOT export of one automaton.
 #include "musel/io/dot.hpp"
 
+#include <unordered_map>
+
 #include <fmt/format.h>
 
 #include <string>
@@ -100,6 +102,46 @@ std::string to_dot(const automaton& g, const dot_options& options) {
   }
   out += "}\n";
   return out;
+}
+
+std::string closed_loop_dot(const automaton& plant, const closed_loop& cl, bool show_costs) {
+  const automaton& g = cl.loop;
+  automaton_builder b(g.events_ptr(), g.name());
+  for (state_id x = 0; x < g.num_states(); ++x) {
+    b.add_state(g.state_name(x), g.chi(x));
+    b.set_marked(x, g.marked(x));
+  }
+  if (g.initial() != no_state) b.set_initial(g.initial());
+  const auto tr = g.transitions();
+  const auto off = g.offsets();
+  const auto cost = g.costs();
+  for (state_id x = 0; x < g.num_states(); ++x)
+    for (auto i = off[x]; i < off[x + 1]; ++i)
+      b.add_transition(x, tr[i].event, tr[i].target, cost[i]);
+  // Disabled transitions: to their plant target, or, in a product, to a node standing for it.
+  std::unordered_map<state_id, state_id> stand_in;
+  for (const auto& d : cl.disabled) {
+    const transition& pt = plant.transitions()[d.plant_transition];
+    state_id target = pt.target;
+    if (!cl.on_plant_states) {
+      auto [it, fresh] = stand_in.try_emplace(pt.target, 0);
+      if (fresh) {
+        it->second = b.add_state(plant.state_name(pt.target) + " (disabled)", plant.chi(pt.target));
+        b.set_marked(it->second, false);
+      }
+      target = it->second;
+    }
+    b.add_transition(d.state, pt.event, target, plant.costs()[d.plant_transition]);
+  }
+  automaton display = std::move(b).build();
+  dot_options options;
+  options.show_costs = show_costs;
+  options.dashed.assign(display.num_transitions(), false);
+  for (const auto& d : cl.disabled) {
+    std::size_t i = display.find_transition(d.state, plant.transitions()[d.plant_transition].event);
+    if (i != automaton::npos) options.dashed[i] = true;
+  }
+  return to_dot(display, options);
 }
 
 }  // namespace musel

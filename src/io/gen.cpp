@@ -23,6 +23,7 @@
 #include <unordered_map>
 
 #include "musel/error.hpp"
+#include "util/files.hpp"
 
 namespace musel {
 
@@ -1333,13 +1334,7 @@ automaton parse_gen(const std::string& text, const std::string& source) {
 }
 
 automaton read_gen(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    throw parse_error(diagnostic{path, 0, 0, fmt::format("cannot open: {}", std::strerror(errno))});
-  }
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw parse_error(diagnostic{path, 0, 0, "read error"});
-  return parse_gen(text, path);
+  return parse_gen(detail::read_file(path, "the .gen file"), path);
 }
 
 // The states are written in id order. State s gets libFAUDES index s+1, except that a state

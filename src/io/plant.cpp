@@ -13,6 +13,7 @@
 #include "musel/compose/compose.hpp"
 #include "musel/io/gen.hpp"
 #include "musel/io/model_file.hpp"
+#include "util/files.hpp"
 
 namespace musel {
 
@@ -25,15 +26,7 @@ std::string lower_extension(const std::filesystem::path& file) {
 }
 
 std::string read_text(const std::filesystem::path& file) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(file, ec))
-    throw parse_error(diagnostic{file.string(), 0, 0, "is a folder, not a model file"});
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw parse_error(diagnostic{file.string(), 0, 0, "cannot open the file"});
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw parse_error(diagnostic{file.string(), 0, 0, "cannot read the file"});
-  return text.str();
+  return detail::read_file(file, "the model file");
 }
 
 // The same automaton over a given event table (one with the same events by id).

@@ -9,16 +9,15 @@
 
 #include "musel/error.hpp"
 #include "musel/measure/measure.hpp"
-#include "musel/sim/evaluate.hpp"
+#include "musel/synth/supervisor.hpp"
+#include "util/random.hpp"
+#include "util/timer.hpp"
 
 namespace musel {
 
 namespace {
 
-// The simulator's portable uniform draw (the standard distributions differ between libraries).
-double uniform01(std::mt19937_64& g) {
-  return static_cast<double>(g() >> 11) * 0x1.0p-53;
-}
+using detail::uniform01;
 
 // The stream numbers of the simulator's world and decisions (simulator.cpp), so that the chain
 // environment's decision stream is the one a policy would get in the simulator.
@@ -340,15 +339,15 @@ qlearning_result learn(const Environment& env, const automaton& plant, const aut
     while (k > 0 && r.curve[k - 1].gap <= o.target) --k;
     if (k < r.curve.size()) r.missions_to_stay = r.curve[k].missions;
   }
-  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  r.seconds = detail::seconds_since(t0);
   return r;
 }
 
 }  // namespace
 
-qlearning_result q_learn(const simulator& sim, const automaton& costed_plant,
+qlearning_result q_learn(const mission_environment& env, const automaton& costed_plant,
                          const qlearning_options& options, std::optional<double> mu_star) {
-  return learn(sim, sim.plant(), costed_plant, options, mu_star);
+  return learn(env, env.plant(), costed_plant, options, mu_star);
 }
 
 qlearning_result q_learn(const chain_environment& env, const qlearning_options& options,

@@ -22,6 +22,8 @@
 #endif
 
 #include "musel/error.hpp"
+#include "util/memory.hpp"
+#include "util/timer.hpp"
 
 namespace musel {
 
@@ -81,10 +83,8 @@ std::string number(double x) {
                                       g.name()));
 }
 
-using clock_type = std::chrono::steady_clock;
-double seconds_since(clock_type::time_point t0) {
-  return std::chrono::duration<double>(clock_type::now() - t0).count();
-}
+using detail::clock_type;
+using detail::seconds_since;
 
 // Contiguous row ranges of roughly equal work (rows plus entries). The partition depends only
 // on the matrix, never on the thread count, and reductions combine the per-range partial
@@ -137,7 +137,7 @@ int thread_index() {
 template <class T>
 struct huge_page_allocator {
   using value_type = T;
-  static constexpr std::size_t page = std::size_t{2} << 20;
+  static constexpr std::size_t page = detail::huge_page_bytes;
   huge_page_allocator() = default;
   template <class U>
   huge_page_allocator(const huge_page_allocator<U>&) noexcept {}
@@ -156,9 +156,7 @@ struct huge_page_allocator {
     if (start > base) munmap(base, static_cast<std::size_t>(start - base));
     if (base + bytes + page > start + bytes)
       munmap(start + bytes, static_cast<std::size_t>(base + bytes + page - (start + bytes)));
-#ifdef MADV_HUGEPAGE
-    madvise(start, bytes, MADV_HUGEPAGE);  // advice only: failure just keeps small pages
-#endif
+    detail::advise_huge_pages(start, bytes);
     return reinterpret_cast<T*>(start);
 #else
     void* p = std::aligned_alloc(page, bytes);
@@ -763,7 +761,7 @@ std::vector<double> initial_guess(std::size_t n, std::span<const double> chi,
 
 // Gauss–Seidel: x_i ← (χ_i + Σ_{j≠i} Π[i][j] x_j) / (1 − Π[i][i]). Each update contracts the
 // error by (T(i) − Π[i][i]) / (1 − Π[i][i]) ≤ τ in the max norm whichever mix of old and new
-// x_j it reads, so the a-posteriori bound τ/(1−τ)·‖x_k − x_{k−1}‖∞ (BACKGROUND §2) holds for
+// x_j it reads, so the a-posteriori bound τ/(1−τ)·‖x_k − x_{k−1}‖∞ (docs/theory.md §2) holds for
 // the blocked variant too: with several threads each sweeps its own contiguous block in order,
 // reading the other blocks as they were at the start of the sweep (deterministic for a given
 // thread count). The sweep bound is the free stopping test; the residual certificate, which

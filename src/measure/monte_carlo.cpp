@@ -5,6 +5,7 @@
 
 #include "musel/error.hpp"
 #include "musel/measure/measure.hpp"
+#include "util/random.hpp"
 
 namespace musel {
 
@@ -30,14 +31,13 @@ monte_carlo_result monte_carlo_measure(const automaton& g, state_id start, std::
   std::mt19937_64 rng(seed);
   // One uniform u per step decides both: the transitions own [0, T(q)) in CSR order, in
   // proportion to their costs, and u ≥ T(q) (probability θ(q)) ends the walk.
-  auto uniform01 = [&rng] { return static_cast<double>(rng() >> 11) * 0x1.0p-53; };
   double mean = 0.0, m2 = 0.0;
   for (std::size_t run = 1; run <= runs; ++run) {
     state_id q = start;
     double sum = 0.0;
     for (std::size_t step = 0; step < cap; ++step) {
       sum += chi[q];
-      const double u = uniform01();
+      const double u = detail::uniform01(rng);
       double acc = 0.0;
       state_id next = no_state;
       for (std::uint64_t i = offsets[q]; i < offsets[q + 1]; ++i) {

@@ -6,6 +6,7 @@
 #include <optional>
 
 #include "musel/error.hpp"
+#include "util/hash.hpp"
 
 namespace musel {
 
@@ -44,14 +45,7 @@ std::vector<event_id> spec_events(const automaton& plant, const automaton& spec)
   return of;
 }
 
-inline std::uint64_t fmix64(std::uint64_t x) {
-  x ^= x >> 33;
-  x *= 0xff51afd7ed558ccdULL;
-  x ^= x >> 33;
-  x *= 0xc4ceb9fe1a85ec53ULL;
-  x ^= x >> 33;
-  return x;
-}
+using detail::fmix64;
 
 // The accessible part of plant × spec, built breadth first. A state where the plant can do
 // an uncontrollable event the spec refuses is flagged `bad` and not expanded: it is removed

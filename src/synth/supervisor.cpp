@@ -4,16 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <limits>
-#include <nlohmann/json.hpp>
-#include <sstream>
 #include <unordered_map>
 #include <unordered_set>
 
 #include "musel/error.hpp"
-#include "musel/io/dot.hpp"
-#include "musel/io/model_file.hpp"
 #include "musel/measure/measure.hpp"
 #include "synth/wait_event.hpp"
 
@@ -125,95 +120,6 @@ state_feedback state_feedback_from_names(
     }
   }
   return f;
-}
-
-namespace {
-
-diagnostic locate(const std::string& text, const std::string& source, std::size_t byte,
-                  std::string message) {
-  int line = 1;
-  int column = 1;
-  for (std::size_t i = 0; i + 1 < byte && i < text.size(); ++i) {
-    if (text[i] == '\n') {
-      ++line;
-      column = 1;
-    } else {
-      ++column;
-    }
-  }
-  return {source, line, column, std::move(message)};
-}
-
-std::string read_text(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw parse_error(diagnostic{file.string(), 0, 0, "cannot open file"});
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-std::vector<std::pair<std::string, std::vector<std::string>>> policy_names(
-    const nlohmann::json& j, const std::string& source) {
-  auto fail = [&](const std::string& m) { throw parse_error(diagnostic{source, 0, 0, m}); };
-  if (!j.is_object() || !j.contains("enabled"))
-    fail("a policy is a JSON object with an \"enabled\" member");
-  const auto& en = j.at("enabled");
-  if (!en.is_object()) fail("\"enabled\" must map state names to lists of events");
-  std::vector<std::pair<std::string, std::vector<std::string>>> out;
-  for (auto it = en.begin(); it != en.end(); ++it) {
-    if (!it.value().is_array())
-      fail(fmt::format("\"enabled\".\"{}\" must be a list of event names", it.key()));
-    std::vector<std::string> events;
-    for (const auto& e : it.value()) {
-      if (!e.is_string())
-        fail(fmt::format("\"enabled\".\"{}\" must be a list of event names", it.key()));
-      events.push_back(e.get<std::string>());
-    }
-    out.emplace_back(it.key(), std::move(events));
-  }
-  return out;
-}
-
-}  // namespace
-
-state_feedback parse_state_feedback_json(const automaton& plant, const std::string& text,
-                                         const std::string& source) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw parse_error(locate(text, source, e.byte, "malformed JSON policy"));
-  }
-  return state_feedback_from_names(plant, policy_names(j, source));
-}
-
-std::string state_feedback_json(const automaton& plant, const state_feedback& f) {
-  validate(plant, f);
-  nlohmann::ordered_json enabled = nlohmann::ordered_json::object();
-  for (state_id s = 0; s < plant.num_states(); ++s) {
-    bool has = false;
-    for (const auto& t : plant.out(s)) has |= plant.events().controllable(t.event);
-    if (!has) continue;
-    nlohmann::ordered_json names = nlohmann::ordered_json::array();
-    for (event_id e : enabled_controllable(plant, f, s)) names.push_back(plant.events().name(e));
-    enabled[plant.state_name(s)] = std::move(names);
-  }
-  nlohmann::ordered_json j;
-  j["enabled"] = std::move(enabled);
-  return j.dump(2) + "\n";
-}
-
-supervisor read_supervisor(const automaton& plant, const std::filesystem::path& file) {
-  std::string ext = file.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  if (ext == ".json") {
-    const std::string text = read_text(file);
-    nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
-    if (!j.is_discarded() && j.is_object() && j.contains("enabled") && !j.contains("automata"))
-      return state_feedback_from_names(plant, policy_names(j, file.string()));
-  }
-  return build_plant(read_model(file));
 }
 
 namespace {
@@ -429,44 +335,11 @@ closed_loop apply(const automaton& plant, const supervisor& s, convention c) {
   return std::visit([&](const auto& x) { return apply(plant, x, c); }, s);
 }
 
-std::string closed_loop_dot(const automaton& plant, const closed_loop& cl, bool show_costs) {
-  const automaton& g = cl.loop;
-  automaton_builder b(g.events_ptr(), g.name());
-  for (state_id x = 0; x < g.num_states(); ++x) {
-    b.add_state(g.state_name(x), g.chi(x));
-    b.set_marked(x, g.marked(x));
-  }
-  if (g.initial() != no_state) b.set_initial(g.initial());
-  const auto tr = g.transitions();
-  const auto off = g.offsets();
-  const auto cost = g.costs();
-  for (state_id x = 0; x < g.num_states(); ++x)
-    for (auto i = off[x]; i < off[x + 1]; ++i)
-      b.add_transition(x, tr[i].event, tr[i].target, cost[i]);
-  // Disabled transitions: to their plant target, or, in a product, to a node standing for it.
-  std::unordered_map<state_id, state_id> stand_in;
-  for (const auto& d : cl.disabled) {
-    const transition& pt = plant.transitions()[d.plant_transition];
-    state_id target = pt.target;
-    if (!cl.on_plant_states) {
-      auto [it, fresh] = stand_in.try_emplace(pt.target, 0);
-      if (fresh) {
-        it->second = b.add_state(plant.state_name(pt.target) + " (disabled)", plant.chi(pt.target));
-        b.set_marked(it->second, false);
-      }
-      target = it->second;
-    }
-    b.add_transition(d.state, pt.event, target, plant.costs()[d.plant_transition]);
-  }
-  automaton display = std::move(b).build();
-  dot_options options;
-  options.show_costs = show_costs;
-  options.dashed.assign(display.num_transitions(), false);
-  for (const auto& d : cl.disabled) {
-    std::size_t i = display.find_transition(d.state, plant.transitions()[d.plant_transition].event);
-    if (i != automaton::npos) options.dashed[i] = true;
-  }
-  return to_dot(display, options);
+double closed_loop_mu_initial(const automaton& costed_plant, const supervisor& s, convention c) {
+  closed_loop cl = apply(costed_plant, s, c);
+  if (cl.loop.initial() == no_state)
+    throw model_error("the closed loop has no initial state (the supervisor is empty)");
+  return measure(cl.loop).mu[cl.loop.initial()];
 }
 
 dominance compare_closed_loops(const closed_loop& a, std::span<const double> mu_a,

@@ -9,6 +9,7 @@
 #include <unordered_map>
 
 #include "musel/error.hpp"
+#include "util/timer.hpp"
 
 namespace musel {
 
@@ -34,9 +35,7 @@ namespace {
 constexpr double minus_infinity = -std::numeric_limits<double>::infinity();
 using flags = std::vector<unsigned char>;
 
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
+using detail::seconds_since;
 
 // The plant seen as a decision process: at state q the action is the set of enabled
 // controllable events; the uncontrollable ones are always enabled.
@@ -166,7 +165,7 @@ struct decision_process {
           }
         return best;
       }
-      // The ratio problem of BACKGROUND §4: the best set is a prefix of the events sorted by
+      // The ratio problem of docs/theory.md §4: the best set is a prefix of the events sorted by
       // target μ (largest first); try every prefix in one pass.
       std::sort(c.begin(), c.end(), [](const candidate& a, const candidate& b) {
         return a.m > b.m || (a.m == b.m && a.i < b.i);
@@ -505,7 +504,7 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
     r.warnings.push_back(fmt::format(
         "mu decreased by up to {:.3g} at iteration {}: the {} rule is not monotone here{}",
         worst_decrease, worst_at, to_string(options.rule),
-        paper ? " (the paper's Theorem 4.3 fails, BACKGROUND.md §4)" : " (numerical trouble?)"));
+        paper ? " (the paper's Theorem 4.3 fails, docs/theory.md §4)" : " (numerical trouble?)"));
 
   improvement_bound cert = largest_improvement(plant, m.mu, options);
   r.certificate = cert.value;

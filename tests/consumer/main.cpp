@@ -1,4 +1,4 @@
-// Builds the worked example of BACKGROUND §2 through the installed headers and library.
+// Builds the worked example of docs/theory.md §2 through the installed headers and library.
 #include <cmath>
 #include <cstdio>
 #include <musel/automaton/automaton.hpp>

@@ -22,6 +22,12 @@ struct tcp_link_options {
   std::size_t max_line = 16u << 20;
 };
 
+/// What the DCM answered to a load.
+struct dcm_load_reply {
+  std::string supervisor;  ///< its name, as the DCM's stats report it
+  std::uint64_t generation = 0;
+};
+
 /// A session with a DCM server over TCP (TCP_NODELAY, blocking requests with timeouts). Every
 /// failure to reach the server (refused, closed, timed out, or a reply that is not one)
 /// throws dcm_unavailable, after which the link stays closed until reconnect().
@@ -40,6 +46,10 @@ class tcp_link final : public dcm_link {
   dcm_reply reset(std::uint64_t seed) override;
   dcm_reply report(std::string_view event, std::span<const std::string> offered = {}) override;
   dcm_reply decide(std::span<const std::string> offered = {}) override;
+  /// Asks the DCM to load the supervisor in `file` (a path the server reads; docs/protocol.md
+  /// "load"), taken at each session's next reset. Throws dcm_unavailable as every request,
+  /// and model_error with the DCM's message when it refuses.
+  dcm_load_reply load(const std::string& file);
   /// Polls the socket without blocking: false (and the link closed) when the server has
   /// closed the connection or it failed.
   bool probe() override;

@@ -1,5 +1,5 @@
 #pragma once
-/// Identification of the event costs π̃ from traces (BACKGROUND §5): replay through the model,
+/// Identification of the event costs π̃ from traces (docs/theory.md §5): replay through the model,
 /// count visits N(q) and occurrences N(q, σ), estimate π̃(q, σ) = (1 − θ)·N(q, σ)/N(q), report
 /// the Hoeffding accuracy reached, the unmodelled events and the unvisited states.
 #include <cstddef>
@@ -33,7 +33,7 @@ enum class unvisited_fallback {
 std::string to_string(unvisited_fallback f);
 unvisited_fallback parse_unvisited_fallback(const std::string& name);
 
-/// The recursive estimator of BACKGROUND §5, one observation at a time:
+/// The recursive estimator of docs/theory.md §5, one observation at a time:
 /// π̃ ← π̃ + (1/N(q))·((1 − θ)·[σ occurred] − π̃) for every event σ defined at q. An
 /// unmodelled event or an exit (the end of a walk) at q counts as a visit where no defined
 /// event occurred, so it raises θ(q) above θ.
@@ -132,12 +132,5 @@ struct identification {
 ///     write_file_atomically("costs.csv", to_costs_csv(id.plant));
 identification identify(const automaton& plant, const std::vector<mission_trace>& traces,
                         const identify_options& options = {});
-
-/// The costs of g as `state,event,cost` CSV (a header line, then one row per transition),
-/// readable by read_costs_csv. Throws model_error when g has no costs.
-std::string to_costs_csv(const automaton& g);
-
-/// The histories as CSV: `state,event,visits,step,estimate` (Figure 4 of the paper).
-std::string history_csv(const identification& id);
 
 }  // namespace musel

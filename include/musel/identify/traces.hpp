@@ -1,6 +1,6 @@
 #pragma once
-/// Event traces (docs/identify.md): one mission per line, event names separated by blanks,
-/// `#` to the end of a line is a comment.
+/// Event traces: the missions identify() learns from, each a list of event names (read and
+/// written by musel/io/traces.hpp), and walks of a costed plant's chain to test it on.
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -16,20 +16,8 @@ struct mission_trace {
   int line = 0;  ///< 1-based line number in the file
 };
 
-/// The traces of a file, blank and comment-only lines left out. Never fails on event names
-/// (names the model does not know are unmodelled events, judged by identify()); throws
-/// parse_error only for text that is not a trace (a NUL byte, invalid UTF-8 is accepted).
-///
-///     auto t = parse_traces("start_mission search\n# comment\n", "t.txt");  // one mission
-std::vector<mission_trace> parse_traces(const std::string& text, const std::string& source);
-/// Reads a trace file; throws parse_error when it cannot be read.
-std::vector<mission_trace> read_traces(const std::filesystem::path& file);
-
-/// Trace text of the given missions (the inverse of parse_traces, without comments).
-std::string to_trace_text(const std::vector<mission_trace>& traces);
-
 /// Walks of the chain that g's event costs define, by the probabilistic reading of the
-/// measure (BACKGROUND §2): from the initial state, event σ with probability π̃(q, σ), the
+/// measure (docs/theory.md §2): from the initial state, event σ with probability π̃(q, σ), the
 /// walk ends with probability θ(q) = 1 − T(q), or after max_length events. One walk per
 /// trace; replay them with identify_options::restart_each_line. Throws model_error for
 /// invalid costs or a plant without initial state.

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
+#include "musel/synth/supervisor.hpp"
 
 namespace musel {
 
@@ -17,5 +18,10 @@ struct dot_options {
 /// DOT text: good marked states (χ > 0) blue, bad ones (χ < 0) red, marked states doubled,
 /// controllable events drawn with a tick (bold, `!` suffix), uncontrollable plain.
 std::string to_dot(const automaton& g, const dot_options& options = {});
+
+/// DOT text of the closed loop with the disabled transitions drawn dashed (at their plant
+/// cost). For a product closed loop the target of a disabled transition is not a closed-loop
+/// state; it is drawn as an extra node "<plant state> (disabled)".
+std::string closed_loop_dot(const automaton& plant, const closed_loop& cl, bool show_costs = true);
 
 }  // namespace musel

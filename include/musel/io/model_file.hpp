@@ -53,6 +53,9 @@ std::vector<cost_entry> parse_costs_csv(const std::string& text, const std::stri
 /// entry gets cost 0. Throws parse_error at the entry's location for unknown names, a cost on
 /// an undefined transition, or a duplicate entry.
 void apply_costs(automaton& g, const std::vector<cost_entry>& costs);
+/// The costs of g as `state,event,cost` CSV (a header line, then one row per transition),
+/// readable by read_costs_csv. Throws model_error when g has no costs.
+std::string to_costs_csv(const automaton& g);
 
 /// Writes g as a one-component musel model (YAML, or JSON when the extension is .json).
 std::string to_yaml(const automaton& g);

@@ -12,7 +12,7 @@
 namespace musel {
 
 /// The text of the explicit files. State i of the automaton is PRISM state i; the sink of
-/// BACKGROUND §2 is state num_states(). Labels: "init", "sink", "good" (χ > 0), "bad" (χ < 0).
+/// docs/theory.md §2 is state num_states(). Labels: "init", "sink", "good" (χ > 0), "bad" (χ < 0).
 struct prism_model {
   bool mdp = false;
   std::string tra;            ///< transitions ("n m" / "n c m" header)

@@ -1,5 +1,5 @@
 #pragma once
-/// Tabular Q-learning, the paper's comparison (BACKGROUND §7, docs/learning.md): the same
+/// Tabular Q-learning, the paper's comparison (docs/theory.md §7, docs/learning.md): the same
 /// optimum as μ-selection, learnt from missions instead of computed from identified costs.
 ///
 /// The table holds one value per (plant state, controllable event), that is per controllable
@@ -18,8 +18,8 @@
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
-#include "musel/sim/policy.hpp"
-#include "musel/sim/simulator.hpp"
+#include "musel/policy/environment.hpp"
+#include "musel/policy/policy.hpp"
 #include "musel/synth/supervisor.hpp"
 
 namespace musel {
@@ -153,15 +153,15 @@ class q_learner final : public decision_policy {
 /// residue θ enters only through the learner's discount T(q). A mission is `mission_length`
 /// events; the state carries over to the next mission. A state without events ends the
 /// mission and the next one starts from the initial state.
-class chain_environment {
+class chain_environment final : public mission_environment {
  public:
   /// Throws model_error for invalid costs, a plant without initial state or a zero length.
   chain_environment(automaton costed_plant, std::size_t mission_length);
-  const automaton& plant() const noexcept { return plant_; }
+  const automaton& plant() const noexcept override { return plant_; }
   std::size_t mission_length() const noexcept { return length_; }
   /// Mission `index` under `p` from `state` (updated), with the streams of (seed, index).
   mission_result run_mission(decision_policy& p, std::size_t index, std::uint64_t seed,
-                             state_id& state) const;
+                             state_id& state) const override;
 
  private:
   automaton plant_;
@@ -185,14 +185,14 @@ struct qlearning_result {
   double seconds = 0.0;
 };
 
-/// Learns by Q-learning over options.missions missions of `sim`, the discount T(q) and the
-/// checkpoints' μ taken from `costed_plant` (the simulator's plant with identified costs;
-/// same states and transitions). `mu_star`, when given, is μ* at the initial state (from
-/// synthesize(costed_plant)) for the gaps. Deterministic for a given seed. Throws
+/// Learns by Q-learning over options.missions missions of `env` (the robot's simulator, say), the
+/// discount T(q) and the checkpoints' μ taken from `costed_plant` (the simulator's plant with
+/// identified costs; same states and transitions). `mu_star`, when given, is μ* at the initial
+/// state (from synthesize(costed_plant)) for the gaps. Deterministic for a given seed. Throws
 /// model_error when the plants do not match or the costs are invalid.
 ///
 ///     qlearning_result q = q_learn(sim, id.plant, {.missions = 20000}, mu_star);
-qlearning_result q_learn(const simulator& sim, const automaton& costed_plant,
+qlearning_result q_learn(const mission_environment& env, const automaton& costed_plant,
                          const qlearning_options& options = {}, std::optional<double> mu_star = {});
 /// The same on the exact chain of `env.plant()` (whose costs give the discount and the μ).
 qlearning_result q_learn(const chain_environment& env, const qlearning_options& options = {},

@@ -1,5 +1,5 @@
 #pragma once
-/// The signed language measure μ = (I − Π)⁻¹ χ (BACKGROUND §2).
+/// The signed language measure μ = (I − Π)⁻¹ χ (docs/theory.md §2).
 #include <cstdint>
 #include <span>
 #include <string>
@@ -79,7 +79,7 @@ std::vector<double> total_costs(const automaton& g);
 ///     measure_result r = measure(g);  // three-state machine: r.mu[0] == 15.0 / 77
 measure_result measure(const automaton& g, const measure_options& options = {});
 
-/// Monte Carlo estimate of μ(start) by the probabilistic reading of BACKGROUND §2: walk the
+/// Monte Carlo estimate of μ(start) by the probabilistic reading of docs/theory.md §2.3: walk the
 /// chain with an absorbing sink (θ(q) = 1 − T(q)), summing χ over the visited states. The
 /// same seed gives the same result. Walks are cut at clamp(40/(1−τ), 10⁴, 10⁹) steps (they
 /// outlive that with probability below e⁻⁴⁰). Throws model_error for invalid costs, a start

@@ -1,6 +1,6 @@
 #pragma once
 /// Supervisors as data, and the closed loop S/G they make with a plant under a cost
-/// convention (BACKGROUND §3).
+/// convention (docs/theory.md §3).
 #include <filesystem>
 #include <span>
 #include <string>
@@ -62,26 +62,9 @@ state_feedback state_feedback_from_names(
     const automaton& plant,
     const std::vector<std::pair<std::string, std::vector<std::string>>>& enabled);
 
-/// Reads a policy written by `musel synthesize --json` (or by hand): a JSON object whose
-/// "enabled" member maps state names to lists of enabled controllable events, with the
-/// meaning of state_feedback_from_names. Throws parse_error (located) for malformed JSON and
-/// model_error for names that do not fit the plant.
-state_feedback parse_state_feedback_json(const automaton& plant, const std::string& text,
-                                         const std::string& source);
-
-/// The policy JSON of `f` that parse_state_feedback_json (and read_supervisor, for a .json
-/// file) reads back to `f`: {"enabled": {state: [events]}} for every state where the plant
-/// has a controllable event, events by ascending id. Throws model_error when `f` does not fit.
-std::string state_feedback_json(const automaton& plant, const state_feedback& f);
-
 /// A supervisor is state feedback on the plant, or an automaton run beside it (for example
 /// a supcon result), synchronised on the events of its alphabet.
 using supervisor = std::variant<state_feedback, automaton>;
-
-/// Reads a supervisor from a file: a policy JSON (an object with "enabled" and no "automata")
-/// as state feedback, otherwise a model file (the plant of that model) as an automaton
-/// supervisor. Throws parse_error or model_error.
-supervisor read_supervisor(const automaton& plant, const std::filesystem::path& file);
 
 /// One plant transition that the supervisor disables at a closed-loop state.
 struct disabled_transition {
@@ -125,10 +108,9 @@ closed_loop apply(const automaton& plant, const automaton& supervisor_automaton,
 /// Either of the above.
 closed_loop apply(const automaton& plant, const supervisor& s, convention c);
 
-/// DOT text of the closed loop with the disabled transitions drawn dashed (at their plant
-/// cost). For a product closed loop the target of a disabled transition is not a closed-loop
-/// state; it is drawn as an extra node "<plant state> (disabled)".
-std::string closed_loop_dot(const automaton& plant, const closed_loop& cl, bool show_costs = true);
+/// μ at the initial state of the closed loop of `s` on `costed_plant`. Throws model_error for
+/// an empty closed loop.
+double closed_loop_mu_initial(const automaton& costed_plant, const supervisor& s, convention c);
 
 /// How two closed loops of the same plant compare along every string both can generate:
 /// the pairs (x, y) of closed-loop states reached by a common string, from the initial pair.

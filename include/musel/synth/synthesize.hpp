@@ -1,5 +1,5 @@
 #pragma once
-/// μ-optimal supervisor synthesis (BACKGROUND §4): the paper's recursive algorithm as
+/// μ-optimal supervisor synthesis (docs/theory.md §4): the paper's recursive algorithm as
 /// published, and exact policy iteration on the induced decision process.
 #include <cstddef>
 #include <functional>
@@ -15,7 +15,7 @@ namespace musel {
 enum class synthesis_rule {
   /// Section IV as published: at every state with controllable events keep exactly the one
   /// whose target has the largest μᵏ, redistribute, re-solve, until the choice stops changing.
-  /// Not always an improvement (BACKGROUND §4): the result says how far it is from optimal.
+  /// Not always an improvement (docs/theory.md §4): the result says how far it is from optimal.
   paper,
   /// Exact policy iteration over every enabled set that contains the uncontrollable events.
   optimal,

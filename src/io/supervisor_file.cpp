@@ -1,0 +1,100 @@
+// Supervisor files: policy JSON (state feedback by names) and model files run as automata.
+#include "musel/io/supervisor_file.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <nlohmann/json.hpp>
+
+#include "musel/error.hpp"
+#include "musel/io/model_file.hpp"
+#include "util/files.hpp"
+
+namespace musel {
+
+namespace {
+
+diagnostic locate(const std::string& text, const std::string& source, std::size_t byte,
+                  std::string message) {
+  int line = 1;
+  int column = 1;
+  for (std::size_t i = 0; i + 1 < byte && i < text.size(); ++i) {
+    if (text[i] == '\n') {
+      ++line;
+      column = 1;
+    } else {
+      ++column;
+    }
+  }
+  return {source, line, column, std::move(message)};
+}
+
+std::vector<std::pair<std::string, std::vector<std::string>>> policy_names(
+    const nlohmann::json& j, const std::string& source) {
+  auto fail = [&](const std::string& m) { throw parse_error(diagnostic{source, 0, 0, m}); };
+  if (!j.is_object() || !j.contains("enabled"))
+    fail("a policy is a JSON object with an \"enabled\" member");
+  const auto& en = j.at("enabled");
+  if (!en.is_object()) fail("\"enabled\" must map state names to lists of events");
+  std::vector<std::pair<std::string, std::vector<std::string>>> out;
+  for (auto it = en.begin(); it != en.end(); ++it) {
+    if (!it.value().is_array())
+      fail(fmt::format("\"enabled\".\"{}\" must be a list of event names", it.key()));
+    std::vector<std::string> events;
+    for (const auto& e : it.value()) {
+      if (!e.is_string())
+        fail(fmt::format("\"enabled\".\"{}\" must be a list of event names", it.key()));
+      events.push_back(e.get<std::string>());
+    }
+    out.emplace_back(it.key(), std::move(events));
+  }
+  return out;
+}
+
+}  // namespace
+
+state_feedback parse_state_feedback_json(const automaton& plant, const std::string& text,
+                                         const std::string& source) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw parse_error(locate(text, source, e.byte, "malformed JSON policy"));
+  }
+  return state_feedback_from_names(plant, policy_names(j, source));
+}
+
+nlohmann::ordered_json state_feedback_to_json(const automaton& plant, const state_feedback& f) {
+  validate(plant, f);
+  nlohmann::ordered_json enabled = nlohmann::ordered_json::object();
+  for (state_id s = 0; s < plant.num_states(); ++s) {
+    bool has = false;
+    for (const auto& t : plant.out(s)) has |= plant.events().controllable(t.event);
+    if (!has) continue;
+    nlohmann::ordered_json names = nlohmann::ordered_json::array();
+    for (event_id e : enabled_controllable(plant, f, s)) names.push_back(plant.events().name(e));
+    enabled[plant.state_name(s)] = std::move(names);
+  }
+  nlohmann::ordered_json j;
+  j["enabled"] = std::move(enabled);
+  return j;
+}
+
+std::string state_feedback_json(const automaton& plant, const state_feedback& f) {
+  return state_feedback_to_json(plant, f).dump(2) + "\n";
+}
+
+supervisor read_supervisor(const automaton& plant, const std::filesystem::path& file) {
+  std::string ext = file.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (ext == ".json") {
+    const std::string text = detail::read_file(file, "the supervisor file");
+    nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+    if (!j.is_discarded() && j.is_object() && j.contains("enabled") && !j.contains("automata"))
+      return state_feedback_from_names(plant, policy_names(j, file.string()));
+  }
+  return build_plant(read_model(file));
+}
+
+}  // namespace musel

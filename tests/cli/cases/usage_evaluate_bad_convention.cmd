@@ -1,0 +1,1 @@
+evaluate examples/robot/scenario.yaml examples/robot/plant.yaml --convention bogus

@@ -1,0 +1,1 @@
+identify examples/robot/plant.yaml examples/robot/sample-traces.txt --unvisited bogus

@@ -1,0 +1,1 @@
+synthesize examples/three-state-machine.yaml --convention bogus
