@@ -97,7 +97,7 @@ std::vector<std::string> names(const dcm& d, std::span<const event_id> ids) {
 // --------------------------------------------------------------------------------------------
 // Session logic
 
-TEST(dcm_session, a_mission_start_and_an_enemy_give_a_fight_or_avoid_decision) {
+TEST(DcmSession, AMissionStartAndAnEnemyGiveAFightOrAvoidDecision) {
   dcm d(config(decide_mode::sample));
   session_link link(d);
   dcm_reply r = link.reset(1);
@@ -124,7 +124,7 @@ TEST(dcm_session, a_mission_start_and_an_enemy_give_a_fight_or_avoid_decision) {
   EXPECT_TRUE(r.state_name == "fighting|full|ok" || r.state_name == "searching|full|ok");
 }
 
-TEST(dcm_session, sample_mode_draws_commands_in_proportion_to_their_costs) {
+TEST(DcmSession, SampleModeDrawsCommandsInProportionToTheirCosts) {
   dcm d(config(decide_mode::sample));
   dcm_session s(d);
   const double fight = cost_of(d.plant(), "enemy_found|full|ok", "fight_enemy");
@@ -162,7 +162,7 @@ TEST(dcm_session, sample_mode_draws_commands_in_proportion_to_their_costs) {
   }
 }
 
-TEST(dcm_session, uniform_mode_spends_one_draw_per_reply_like_uniform_choice) {
+TEST(DcmSession, UniformModeSpendsOneDrawPerReplyLikeUniformChoice) {
   dcm d(config(decide_mode::uniform, {}, {}, /*costs=*/false));
   dcm_session s(d);
   int fights = 0;
@@ -235,7 +235,7 @@ void check_best_mode(const std::optional<supervisor>& sup, convention conv) {
   EXPECT_EQ(ties, 0u);  // otherwise the tie rule would need its own check
 }
 
-TEST(dcm_session, best_mode_picks_the_successor_of_largest_closed_loop_mu) {
+TEST(DcmSession, BestModePicksTheSuccessorOfLargestClosedLoopMu) {
   const automaton plant = robot_plant();
   check_best_mode(std::nullopt, convention::redistribute);
   check_best_mode(supervisor{synthesize(plant).policy}, convention::redistribute);
@@ -243,7 +243,7 @@ TEST(dcm_session, best_mode_picks_the_successor_of_largest_closed_loop_mu) {
   check_best_mode(supervisor{s1_supervisor(plant)}, convention::selfloop);
 }
 
-TEST(dcm_session, an_automaton_supervisor_runs_beside_the_plant_and_disables_commands) {
+TEST(DcmSession, AnAutomatonSupervisorRunsBesideThePlantAndDisablesCommands) {
   const automaton plant = robot_plant();
   const automaton s1 = s1_supervisor(plant);
   dcm d(config(decide_mode::sample, supervisor{s1}, "S1"));
@@ -283,7 +283,7 @@ TEST(dcm_session, an_automaton_supervisor_runs_beside_the_plant_and_disables_com
   EXPECT_EQ(t.report("avoid_enemy").error, dcm_error::none);
 }
 
-TEST(dcm_session, refused_events_name_what_is_wrong_and_change_nothing) {
+TEST(DcmSession, RefusedEventsNameWhatIsWrongAndChangeNothing) {
   dcm d(config(decide_mode::sample));
   dcm_session s(d);
   s.reset(9);
@@ -320,7 +320,7 @@ TEST(dcm_session, refused_events_name_what_is_wrong_and_change_nothing) {
   EXPECT_EQ(clean.stats().counts.errors, 0u);
 }
 
-TEST(dcm_session, modes_that_need_costs_refuse_a_plant_without_them) {
+TEST(DcmSession, ModesThatNeedCostsRefuseAPlantWithoutThem) {
   for (decide_mode m : {decide_mode::sample, decide_mode::best}) {
     try {
       dcm d(config(m, {}, {}, /*costs=*/false));
@@ -338,7 +338,7 @@ TEST(dcm_session, modes_that_need_costs_refuse_a_plant_without_them) {
   EXPECT_THROW(parse_decide_mode("bets"), model_error);
 }
 
-TEST(dcm_session, a_new_supervisor_takes_over_at_each_sessions_next_reset) {
+TEST(DcmSession, ANewSupervisorTakesOverAtEachSessionsNextReset) {
   const automaton plant = robot_plant();
   const fs::path s1_file = scratch("S1.yaml");
   write_file_atomically(s1_file, to_yaml(s1_supervisor(plant)));
@@ -369,7 +369,7 @@ TEST(dcm_session, a_new_supervisor_takes_over_at_each_sessions_next_reset) {
   EXPECT_EQ(names(d, s.enabled()), std::vector<std::string>{"avoid_enemy"});
 }
 
-TEST(dcm_session, stats_count_sessions_events_decisions_and_errors) {
+TEST(DcmSession, StatsCountSessionsEventsDecisionsAndErrors) {
   dcm d(config(decide_mode::sample));
   {
     dcm_session a(d);
@@ -402,7 +402,7 @@ TEST(dcm_session, stats_count_sessions_events_decisions_and_errors) {
   EXPECT_EQ(st.supervisor, "");
 }
 
-TEST(dcm_session, the_same_seed_gives_the_same_mission_through_two_links) {
+TEST(DcmSession, TheSameSeedGivesTheSameMissionThroughTwoLinks) {
   dcm d(config(decide_mode::sample, supervisor{s1_supervisor(robot_plant())}, "S1"));
   session_link a(d);
   session_link b(d);
@@ -459,7 +459,7 @@ void expect_usable(tcp_link& link) {
 
 }  // namespace
 
-TEST(dcm_protocol, a_connection_greets_and_answers_without_sockets) {
+TEST(DcmProtocol, AConnectionGreetsAndAnswersWithoutSockets) {
   dcm d(config(decide_mode::sample));
   dcm_connection c(d);
   const nlohmann::json hello = parse(c.greeting());
@@ -487,7 +487,7 @@ TEST(dcm_protocol, a_connection_greets_and_answers_without_sockets) {
   EXPECT_TRUE(c.closing());
 }
 
-TEST(dcm_protocol, every_malformed_request_gets_its_error_code_and_changes_nothing) {
+TEST(DcmProtocol, EveryMalformedRequestGetsItsErrorCodeAndChangesNothing) {
   dcm d(config(decide_mode::sample));
   dcm_connection c(d);
   c.handle(R"({"type":"reset","seed":1})");
@@ -540,7 +540,7 @@ TEST(dcm_protocol, every_malformed_request_gets_its_error_code_and_changes_nothi
   EXPECT_EQ(ok["state_name"], "enemy_found|full|ok");
 }
 
-TEST(dcm_tcp, a_robot_connects_and_runs_a_mission) {
+TEST(DcmTcp, ARobotConnectsAndRunsAMission) {
   dcm_server srv(config(decide_mode::sample), {.port = 0});
   srv.start();
   ASSERT_NE(srv.port(), 0);
@@ -567,7 +567,7 @@ TEST(dcm_tcp, a_robot_connects_and_runs_a_mission) {
   srv.stop();  // twice is fine
 }
 
-TEST(dcm_tcp, malformed_lines_never_close_the_connection) {
+TEST(DcmTcp, MalformedLinesNeverCloseTheConnection) {
   dcm_server srv(config(decide_mode::sample), {.port = 0, .max_line = 4096});
   srv.start();
   tcp_link link("127.0.0.1", srv.port(), quick());
@@ -597,7 +597,7 @@ TEST(dcm_tcp, malformed_lines_never_close_the_connection) {
   EXPECT_EQ(link.report("start_mission").state_name, "searching|full|ok");
 }
 
-TEST(dcm_tcp, two_robots_have_independent_sessions) {
+TEST(DcmTcp, TwoRobotsHaveIndependentSessions) {
   dcm_server srv(config(decide_mode::sample), {.port = 0});
   srv.start();
   tcp_link a("127.0.0.1", srv.port(), quick());
@@ -615,7 +615,7 @@ TEST(dcm_tcp, two_robots_have_independent_sessions) {
   EXPECT_TRUE(a.report("fight_enemy").ok);
 }
 
-TEST(dcm_tcp, a_robot_that_disconnects_mid_mission_frees_its_session) {
+TEST(DcmTcp, ARobotThatDisconnectsMidMissionFreesItsSession) {
   dcm_server srv(config(decide_mode::sample), {.port = 0});
   srv.start();
   tcp_link watcher("127.0.0.1", srv.port(), quick());
@@ -636,7 +636,7 @@ TEST(dcm_tcp, a_robot_that_disconnects_mid_mission_frees_its_session) {
   EXPECT_EQ(srv.model().stats().sessions_total, 2u);
 }
 
-TEST(dcm_tcp, a_loaded_supervisor_takes_over_at_the_next_reset) {
+TEST(DcmTcp, ALoadedSupervisorTakesOverAtTheNextReset) {
   const automaton plant = robot_plant();
   const fs::path s1_file = scratch("S1-tcp.yaml");
   write_file_atomically(s1_file, to_yaml(s1_supervisor(plant)));
@@ -683,7 +683,7 @@ TEST(dcm_tcp, a_loaded_supervisor_takes_over_at_the_next_reset) {
       "load_failed");
 }
 
-TEST(dcm_tcp, the_same_seed_gives_the_same_decisions_in_process_and_over_tcp) {
+TEST(DcmTcp, TheSameSeedGivesTheSameDecisionsInProcessAndOverTcp) {
   auto d = std::make_shared<dcm>(
       config(decide_mode::sample, supervisor{s1_supervisor(robot_plant())}, "S1"));
   dcm_server srv(d, {.port = 0});
@@ -717,7 +717,7 @@ TEST(dcm_tcp, the_same_seed_gives_the_same_decisions_in_process_and_over_tcp) {
   EXPECT_GT(decisions, 20u);
 }
 
-TEST(dcm_tcp, an_unreachable_or_silent_server_throws_dcm_unavailable) {
+TEST(DcmTcp, AnUnreachableOrSilentServerThrowsDcmUnavailable) {
   // Nothing listens on a port just released.
   std::uint16_t port = 0;
   {
@@ -753,7 +753,7 @@ TEST(dcm_tcp, an_unreachable_or_silent_server_throws_dcm_unavailable) {
   EXPECT_FALSE(robot.connected());
 }
 
-TEST(dcm_tcp, a_client_that_never_reads_is_throttled_and_loses_no_reply) {
+TEST(DcmTcp, AClientThatNeverReadsIsThrottledAndLosesNoReply) {
   // A client pipelines 20 000 requests without reading. The server stops reading from it
   // once its unsent replies pass the bound (4 KiB here), so they cannot pile up without end;
   // another robot is served meanwhile; when the first client reads, every reply is there,
@@ -821,7 +821,7 @@ TEST(dcm_tcp, a_client_that_never_reads_is_throttled_and_loses_no_reply) {
   ::close(fd);
 }
 
-TEST(dcm_tcp, a_busy_port_and_a_full_server_are_reported) {
+TEST(DcmTcp, ABusyPortAndAFullServerAreReported) {
   dcm_server a(config(decide_mode::uniform, {}, {}, false), {.port = 0, .max_sessions = 1});
   a.start();
   dcm_server b(config(decide_mode::uniform, {}, {}, false), {.port = a.port()});
@@ -844,7 +844,7 @@ TEST(dcm_tcp, a_busy_port_and_a_full_server_are_reported) {
   EXPECT_TRUE(first.reset(1).ok);
 }
 
-TEST(dcm_tcp, stop_after_sessions_ends_the_server_by_itself) {
+TEST(DcmTcp, StopAfterSessionsEndsTheServerByItself) {
   std::vector<std::string> log;
   std::mutex m;
   dcm_server srv(config(decide_mode::uniform, {}, {}, false),
@@ -867,7 +867,7 @@ TEST(dcm_tcp, stop_after_sessions_ends_the_server_by_itself) {
             log.end());
 }
 
-TEST(dcm_tcp, ten_thousand_round_trips_over_loopback_are_all_answered_in_order) {
+TEST(DcmTcp, TenThousandRoundTripsOverLoopbackAreAllAnsweredInOrder) {
   // Their speed is bench_testbed's (bench/README.md); here every one must be answered, in
   // order, with the state it leads to.
   dcm_server srv(config(decide_mode::sample), {.port = 0});
@@ -943,7 +943,7 @@ std::optional<int> await_exit(pid_t pid, int seconds) {
   return status;
 }
 
-TEST(dcm_cli, musel_serve_listens_answers_and_exits_after_its_sessions) {
+TEST(DcmCli, MuselServeListensAnswersAndExitsAfterItsSessions) {
   const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
   if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
   const served s = spawn_serve(musel, {"--model", dir + "plant.yaml", "--costs", dir + "costs.csv",
@@ -969,7 +969,7 @@ TEST(dcm_cli, musel_serve_listens_answers_and_exits_after_its_sessions) {
   EXPECT_EQ(WEXITSTATUS(*status), 0);
 }
 
-TEST(dcm_cli, musel_serve_stops_cleanly_on_sigterm) {
+TEST(DcmCli, MuselServeStopsCleanlyOnSigterm) {
   const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
   if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
   const served s = spawn_serve(

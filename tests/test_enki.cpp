@@ -49,7 +49,7 @@ std::string error_of(const std::string& file) {
 
 // ---------------------------------------------------------------- scenario files
 
-TEST(enki_arena, ReadsTheShippedArena) {
+TEST(EnkiArena, ReadsTheShippedArena) {
   const arena_scenario& s = shipped();
   EXPECT_EQ(s.name, "supply-and-combat-arena");
   EXPECT_EQ(s.width, 1000.0);
@@ -65,7 +65,7 @@ TEST(enki_arena, ReadsTheShippedArena) {
   EXPECT_NO_THROW(validate(s));
 }
 
-TEST(enki_arena, LocatedErrors) {
+TEST(EnkiArena, LocatedErrors) {
   EXPECT_EQ(error_of("unknown-key.yaml"),
             "unknown-key.yaml:5:3: unknown key 'max_sped' in 'robot' (did you mean 'max_speed'?)");
   EXPECT_EQ(error_of("wrong-type.yaml"),
@@ -78,7 +78,7 @@ TEST(enki_arena, LocatedErrors) {
             "overlap.yaml: arena scenario: units.blue overlaps obstacle 'crate'");
 }
 
-TEST(enki_arena, RejectsOtherFiles) {
+TEST(EnkiArena, RejectsOtherFiles) {
   auto message = [](const std::string& text) {
     try {
       parse_arena_scenario_yaml(text, "t.yaml");
@@ -105,7 +105,7 @@ double distance(const pose& p, vec2 q) {
   return std::hypot(p.x - q.x, p.y - q.y);
 }
 
-TEST(enki_world, GoingHomeReachesTheBaseFromEveryBay) {
+TEST(EnkiWorld, GoingHomeReachesTheBaseFromEveryBay) {
   const pose starts[] = {{900, 620, 0.0}, {900, 250, 2.0}, {520, 620, -1.0}, {250, 600, 3.0}};
   for (const pose& p : starts) {
     arena_world w(shipped(), 11, 0);
@@ -120,7 +120,7 @@ TEST(enki_world, GoingHomeReachesTheBaseFromEveryBay) {
   }
 }
 
-TEST(enki_world, SupplyCompletesAfterItsTimeInContact) {
+TEST(EnkiWorld, SupplyCompletesAfterItsTimeInContact) {
   arena_scenario s = shipped();
   s.supply.fail_rate = 0.0;
   s.gripper_fault_rate = 0.0;
@@ -141,7 +141,7 @@ TEST(enki_world, SupplyCompletesAfterItsTimeInContact) {
   EXPECT_NEAR(w.time() - first_contact, s.blue.supply_time - s.control_period(), 1e-6);
 }
 
-TEST(enki_world, AFaultyGripperFailsTheSupplyAtContact) {
+TEST(EnkiWorld, AFaultyGripperFailsTheSupplyAtContact) {
   arena_scenario s = shipped();
   s.gripper_fault_rate = 1000.0;  // fails at once away from the base
   arena_world w(s, 3, 0);
@@ -155,7 +155,7 @@ TEST(enki_world, AFaultyGripperFailsTheSupplyAtContact) {
   EXPECT_LE(w.gap(arena_object::blue), s.supply.contact);
 }
 
-TEST(enki_world, WaitingStopsTheMotorsAndDrainsOnlyTheWaitingRate) {
+TEST(EnkiWorld, WaitingStopsTheMotorsAndDrainsOnlyTheWaitingRate) {
   arena_world w(shipped(), 5, 0);
   w.place_enemy({980, 680, 0.0});  // a pursuing enemy would push the robot
   w.place_robot({500, 600, 0.3});
@@ -178,7 +178,7 @@ TEST(enki_world, WaitingStopsTheMotorsAndDrainsOnlyTheWaitingRate) {
               1e-12);
 }
 
-TEST(enki_world, TheDetectorNeedsRangeAndLineOfSight) {
+TEST(EnkiWorld, TheDetectorNeedsRangeAndLineOfSight) {
   const arena_scenario& s = shipped();
   arena_world w(s, 1, 0);
   w.place_enemy({980, 680, 0.0});
@@ -308,7 +308,7 @@ void expect_same(const arena_mission& a, const arena_mission& b) {
 
 // ---------------------------------------------------------------- missions
 
-TEST(enki_missions, OpenPlantMissionsFollowThePlantModel) {
+TEST(EnkiMissions, OpenPlantMissionsFollowThePlantModel) {
   arena_runner runner(shipped());
   session_link link(open_plant_dcm());
   std::size_t outcomes[4] = {};
@@ -346,7 +346,7 @@ TEST(enki_missions, OpenPlantMissionsFollowThePlantModel) {
   EXPECT_GT(outcomes[static_cast<int>(mission_outcome::destroyed)], 0u);
 }
 
-TEST(enki_missions, TheSameSeedGivesTheSameMissions) {
+TEST(EnkiMissions, TheSameSeedGivesTheSameMissions) {
   arena_runner runner(shipped());
   arena_run_options o;
   o.record_trajectory = true;
@@ -361,7 +361,7 @@ TEST(enki_missions, TheSameSeedGivesTheSameMissions) {
   EXPECT_NE(runner.run_mission(c, 0, 77, o).trajectory, runner.run_mission(c, 0, 78, o).trajectory);
 }
 
-TEST(enki_missions, TwoThreadsGiveTheSameMissionsAsOne) {
+TEST(EnkiMissions, TwoThreadsGiveTheSameMissionsAsOne) {
   arena_runner runner(shipped());
   arena_run_options o;
   o.record_trajectory = true;
@@ -384,7 +384,7 @@ TEST(enki_missions, TwoThreadsGiveTheSameMissionsAsOne) {
   }
 }
 
-TEST(enki_missions, BatteryReportsComeOnceEachInOrder) {
+TEST(EnkiMissions, BatteryReportsComeOnceEachInOrder) {
   // A robot that never gives up searches until its battery dies.
   scripted_link insistent({"ignore_anomaly", "search", "ignore_unit", "avoid_enemy"});
   arena_runner runner(shipped());
@@ -400,7 +400,7 @@ TEST(enki_missions, BatteryReportsComeOnceEachInOrder) {
   EXPECT_TRUE(accepted_by_plant(m, &where)) << where;
 }
 
-TEST(enki_missions, AnIgnoredUnitIsNotReportedAgainBeforeTheRobotLeavesIt) {
+TEST(EnkiMissions, AnIgnoredUnitIsNotReportedAgainBeforeTheRobotLeavesIt) {
   scripted_link ignorer({"ignore_unit", "avoid_enemy", "ignore_anomaly", "search"});
   arena_runner runner(shipped());
   arena_run_options o;
@@ -434,7 +434,7 @@ TEST(enki_missions, AnIgnoredUnitIsNotReportedAgainBeforeTheRobotLeavesIt) {
   EXPECT_GT(finds, 2u);
 }
 
-TEST(enki_missions, ALostDcmStopsTheRobotAndKeepsTheEvents) {
+TEST(EnkiMissions, ALostDcmStopsTheRobotAndKeepsTheEvents) {
   arena_runner runner(shipped());
   session_link full(open_plant_dcm());
   const arena_mission whole = runner.run_mission(full, 3, 2004);
@@ -454,7 +454,7 @@ TEST(enki_missions, ALostDcmStopsTheRobotAndKeepsTheEvents) {
   EXPECT_LT(m.duration, whole.duration);
 }
 
-TEST(enki_missions, RefusedEventsAreCountedAndKept) {
+TEST(EnkiMissions, RefusedEventsAreCountedAndKept) {
   arena_runner runner(shipped());
   std::size_t refused = 0, with_fault = 0;
   for (std::size_t i = 0; i < 6; ++i) {
@@ -473,7 +473,7 @@ TEST(enki_missions, RefusedEventsAreCountedAndKept) {
   EXPECT_GT(refused, 0u);
 }
 
-TEST(enki_missions, WithoutADecisionTheRobotWaitsAndAsksAgain) {
+TEST(EnkiMissions, WithoutADecisionTheRobotWaitsAndAsksAgain) {
   arena_runner runner(shipped());
   session_link inner(open_plant_dcm());
   faulty_link link(inner);
@@ -505,7 +505,7 @@ TEST(enki_missions, WithoutADecisionTheRobotWaitsAndAsksAgain) {
   EXPECT_TRUE(plant().events().controllable(*e)) << m.events[3];
 }
 
-TEST(enki_missions, SnapshotIsAPng) {
+TEST(EnkiMissions, SnapshotIsAPng) {
   arena_runner runner(shipped());
   session_link link(open_plant_dcm());
   arena_run_options o;

@@ -22,7 +22,7 @@ automaton three_state_machine() {
   return build_plant(read_model(examples + "three-state-machine.yaml"));
 }
 
-TEST(hoeffding, bound_and_sample_size) {
+TEST(Hoeffding, BoundAndSampleSize) {
   // BACKGROUND §5: ε = 0.02 at α = 0.05 needs 4612 visits.
   EXPECT_EQ(hoeffding_visits(0.02, 0.05), 4612u);
   EXPECT_LE(hoeffding_epsilon(4612, 0.05), 0.02);
@@ -34,7 +34,7 @@ TEST(hoeffding, bound_and_sample_size) {
   EXPECT_THROW(hoeffding_visits(0.0, 0.05), model_error);
 }
 
-TEST(traces, format_lines_comments_blanks) {
+TEST(Traces, FormatLinesCommentsBlanks) {
   const auto t =
       parse_traces("# header\nstart_mission  search\t\n\n  # only a comment\nx y # z\n", "t.txt");
   ASSERT_EQ(t.size(), 2u);
@@ -84,13 +84,13 @@ void expect_within_hoeffding(const automaton& g, std::size_t walks, std::uint64_
   ::testing::Test::RecordProperty("worst_error_over_bound", std::to_string(worst_ratio));
 }
 
-TEST(identify, three_state_machine_within_the_hoeffding_bound) {
+TEST(Identify, ThreeStateMachineWithinTheHoeffdingBound) {
   const automaton g = three_state_machine();
   ASSERT_TRUE(g.has_costs());
   expect_within_hoeffding(g, 3000, 17);
 }
 
-TEST(identify, robot_plant_within_the_hoeffding_bound) {
+TEST(Identify, RobotPlantWithinTheHoeffdingBound) {
   automaton g = build_plant(read_model(examples + "robot/plant.yaml"));
   // Known costs: at each state, unequal shares of 0.97 (θ = 0.03), heavier on later events.
   std::vector<double> c(g.num_transitions());
@@ -106,7 +106,7 @@ TEST(identify, robot_plant_within_the_hoeffding_bound) {
   expect_within_hoeffding(g, 2000, 23);
 }
 
-TEST(identify, the_error_shrinks_with_more_visits) {
+TEST(Identify, TheErrorShrinksWithMoreVisits) {
   const automaton g = three_state_machine();
   identify_options o;
   o.theta = 0.0;
@@ -121,7 +121,7 @@ TEST(identify, the_error_shrinks_with_more_visits) {
   EXPECT_LT(worst(20000), worst(200));
 }
 
-TEST(identify, recursive_estimate_is_the_frequency_with_residue) {
+TEST(Identify, RecursiveEstimateIsTheFrequencyWithResidue) {
   const automaton g = three_state_machine();
   const auto traces = sample_walks(g, 500, 3);
   identify_options o;
@@ -138,7 +138,7 @@ TEST(identify, recursive_estimate_is_the_frequency_with_residue) {
   }
 }
 
-TEST(identify, unmodelled_events_are_reported_and_raise_theta) {
+TEST(Identify, UnmodelledEventsAreReportedAndRaiseTheta) {
   const automaton g = three_state_machine();
   // idle -a-> busy -b-> idle; "f" at idle is not allowed there; "zap" is no event at all.
   const auto traces = parse_traces("a b f a\na zap b\n", "t.txt");
@@ -176,7 +176,7 @@ TEST(identify, unmodelled_events_are_reported_and_raise_theta) {
   EXPECT_EQ(id.events, 7u);
 }
 
-TEST(identify, unvisited_states_get_the_documented_fallback) {
+TEST(Identify, UnvisitedStatesGetTheDocumentedFallback) {
   const automaton g = three_state_machine();
   const auto traces = parse_traces("a b a b\n", "t.txt");  // never reaches "down"
   identify_options o;
@@ -194,7 +194,7 @@ TEST(identify, unvisited_states_get_the_documented_fallback) {
   EXPECT_THROW(parse_unvisited_fallback("flat"), model_error);
 }
 
-TEST(identify, state_carries_over_lines_and_restarts_when_it_must) {
+TEST(Identify, StateCarriesOverLinesAndRestartsWhenItMust) {
   const automaton g = three_state_machine();
   // Line 1 ends in busy; line 2 starts with b, which busy allows: carried over.
   // Line 3 starts with a at idle... line 2 ended in idle, fine. Line 4 starts with a after
@@ -211,7 +211,7 @@ TEST(identify, state_carries_over_lines_and_restarts_when_it_must) {
   EXPECT_EQ(id2.unmodelled.front().event, "b");
 }
 
-TEST(identify, history_of_tracked_entries) {
+TEST(Identify, HistoryOfTrackedEntries) {
   const automaton g = three_state_machine();
   identify_options o;
   o.theta = 0.0;
@@ -244,7 +244,7 @@ TEST(identify, history_of_tracked_entries) {
   EXPECT_THROW(identify(g, {}, o), model_error);
 }
 
-TEST(identify, automatic_tracking_picks_busy_entries_at_states_with_a_choice) {
+TEST(Identify, AutomaticTrackingPicksBusyEntriesAtStatesWithAChoice) {
   const automaton g = three_state_machine();
   identify_options o;
   o.restart_each_line = true;
@@ -253,7 +253,7 @@ TEST(identify, automatic_tracking_picks_busy_entries_at_states_with_a_choice) {
   for (const auto& h : id.history) EXPECT_EQ(g.state_name(h.state), "busy");  // two events
 }
 
-TEST(identify, costs_csv_round_trip) {
+TEST(Identify, CostsCsvRoundTrip) {
   const automaton g = three_state_machine();
   const identification id = identify(g, sample_walks(g, 300, 4), {.theta = 0.01});
   const std::string csv = to_costs_csv(id.plant);
@@ -265,7 +265,7 @@ TEST(identify, costs_csv_round_trip) {
   EXPECT_THROW(to_costs_csv(bare), model_error);
 }
 
-TEST(identify, rejects_bad_options) {
+TEST(Identify, RejectsBadOptions) {
   const automaton g = three_state_machine();
   EXPECT_THROW(identify(g, {}, {.theta = 1.0}), model_error);
   EXPECT_THROW(identify(g, {}, {.theta = -0.1}), model_error);

@@ -65,7 +65,7 @@ const paper_result& default_run() {
 
 }  // namespace
 
-TEST(paper, the_same_seed_gives_the_same_report_and_files) {
+TEST(Paper, TheSameSeedGivesTheSameReportAndFiles) {
   const fs::path dir_a = scratch("same-a");
   const paper_result a = run_paper(options_for(2004, dir_a));
   const fs::path dir_b = scratch("same-b");
@@ -87,7 +87,7 @@ TEST(paper, the_same_seed_gives_the_same_report_and_files) {
   EXPECT_EQ(slurp(dir_a / "report.md"), a.report);
 }
 
-TEST(paper, writes_every_file_and_the_report_links_them) {
+TEST(Paper, WritesEveryFileAndTheReportLinksThem) {
   const fs::path dir = scratch("files");
   const paper_result r = run_paper(options_for(2004, dir));
   for (const char* f :
@@ -117,7 +117,7 @@ TEST(paper, writes_every_file_and_the_report_links_them) {
   EXPECT_EQ(r.ev.rows.size(), 6u);
 }
 
-TEST(paper, different_seeds_reach_the_same_conclusions) {
+TEST(Paper, DifferentSeedsReachTheSameConclusions) {
   for (std::uint64_t seed : {7u, 31u}) {
     paper_options o = options_for(seed);
     o.figures = false;
@@ -148,7 +148,7 @@ TEST(paper, different_seeds_reach_the_same_conclusions) {
   }
 }
 
-TEST(paper, without_gnuplot_the_csvs_are_still_written) {
+TEST(Paper, WithoutGnuplotTheCsvsAreStillWritten) {
   const fs::path dir = scratch("no-gnuplot");
   paper_options o = options_for(5, dir);
   o.gnuplot = "/nonexistent/gnuplot";
@@ -165,7 +165,7 @@ TEST(paper, without_gnuplot_the_csvs_are_still_written) {
   EXPECT_EQ(r.report.find("](cumulative.png)"), std::string::npos);
 }
 
-TEST(paper, bad_inputs_are_reported) {
+TEST(Paper, BadInputsAreReported) {
   paper_options o = options_for(1);
   o.robot_dir = robot / "missing";
   EXPECT_THROW(run_paper(o), parse_error);
@@ -177,7 +177,7 @@ TEST(paper, bad_inputs_are_reported) {
   EXPECT_THROW(run_paper(o), model_error);
 }
 
-TEST(paper, the_json_output_has_the_documented_keys) {
+TEST(Paper, TheJsonOutputHasTheDocumentedKeys) {
   const fs::path cli = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
   if (!fs::exists(cli)) GTEST_SKIP() << "the musel tool is not built (MUSEL_BUILD_TOOLS=OFF)";
   const fs::path dir = scratch("json");
@@ -207,7 +207,7 @@ TEST(paper, the_json_output_has_the_documented_keys) {
   EXPECT_TRUE(fs::exists(dir / "report.md"));
 }
 
-TEST(paper, the_enki_engine_adds_the_experiment_on_physics_and_reproduces) {
+TEST(Paper, TheEnkiEngineAddsTheExperimentOnPhysicsAndReproduces) {
   // A small run on physics twice with one seed: the same Enki tables and files, every
   // decision through the DCM over loopback TCP; the report has the section and its files.
   auto small = [](const fs::path& out, std::size_t threads) {

@@ -76,7 +76,7 @@ const robot_setup& robot_world() {
 
 }  // namespace
 
-TEST(qlearning, the_trap_has_the_hand_derived_optimum) {
+TEST(QLearning, TheTrapHasTheHandDerivedOptimum) {
   const trap t = make_trap();
   const synthesis_result r = synthesize(t.g);
   EXPECT_NEAR(r.mu[0], 810.0 / 271.0, 1e-12);
@@ -86,7 +86,7 @@ TEST(qlearning, the_trap_has_the_hand_derived_optimum) {
   EXPECT_FALSE(r.policy.enabled[t.d]);
 }
 
-TEST(qlearning, converges_to_the_exact_optimum_on_a_small_chain) {
+TEST(QLearning, ConvergesToTheExactOptimumOnASmallChain) {
   const trap t = make_trap();
   chain_environment env(t.g, 20);
   qlearning_options o;
@@ -106,7 +106,7 @@ TEST(qlearning, converges_to_the_exact_optimum_on_a_small_chain) {
   EXPECT_NEAR(r.curve.front().gap, (mu_star - measure(t.g).mu[0]) / mu_star, 1e-12);
 }
 
-TEST(qlearning, q_values_approach_their_fixed_point) {
+TEST(QLearning, QValuesApproachTheirFixedPoint) {
   // Q(s, a) = T(s)·μ*(δ(s, a)) (docs/learning.md), with μ* from exact fractions:
   // μ(q3) = 1000/271, μ(q0) = 810/271, μ(q1) = 0.15 + 0.87·μ(q0).
   const trap t = make_trap();
@@ -129,7 +129,7 @@ TEST(qlearning, q_values_approach_their_fixed_point) {
   EXPECT_EQ(q.greedy(), synthesize(t.g).policy);
 }
 
-TEST(qlearning, matches_the_single_choice_optimum_on_random_plants) {
+TEST(QLearning, MatchesTheSingleChoiceOptimumOnRandomPlants) {
   // Mixed states (controllable and uncontrollable events) included: the learner's action is one
   // controllable event, so its optimum is synthesize(..., single = true).
   for (std::uint64_t seed : {3u, 8u, 21u}) {
@@ -150,7 +150,7 @@ TEST(qlearning, matches_the_single_choice_optimum_on_random_plants) {
   }
 }
 
-TEST(qlearning, greedy_mu_approaches_mu_star_in_the_robot_simulator) {
+TEST(QLearning, GreedyMuApproachesMuStarInTheRobotSimulator) {
   const robot_setup& w = robot_world();
   qlearning_options o;
   o.missions = 12000;
@@ -178,7 +178,7 @@ TEST(qlearning, greedy_mu_approaches_mu_star_in_the_robot_simulator) {
   EXPECT_EQ(r.table_size, 106u);
 }
 
-TEST(qlearning, the_same_seed_learns_the_same_and_another_seed_differently) {
+TEST(QLearning, TheSameSeedLearnsTheSameAndAnotherSeedDifferently) {
   const trap t = make_trap();
   chain_environment env(t.g, 20);
   qlearning_options o;
@@ -194,7 +194,7 @@ TEST(qlearning, the_same_seed_learns_the_same_and_another_seed_differently) {
             "missions,events,exploration,mu_greedy,mean_performance,gap");
 }
 
-TEST(qlearning, a_fresh_learner_is_the_null_supervisor_and_a_frozen_one_does_not_learn) {
+TEST(QLearning, AFreshLearnerIsTheNullSupervisorAndAFrozenOneDoesNotLearn) {
   const trap t = make_trap();
   qlearning_options o;
   q_learner q(t.g, total_costs(t.g), o);
@@ -211,7 +211,7 @@ TEST(qlearning, a_fresh_learner_is_the_null_supervisor_and_a_frozen_one_does_not
   for (std::size_t k = 0; k < t.g.num_transitions(); ++k) EXPECT_EQ(q.q(k), o.initial_q);
 }
 
-TEST(qlearning, options_and_inputs_are_checked) {
+TEST(QLearning, OptionsAndInputsAreChecked) {
   const trap t = make_trap();
   auto message = [&](qlearning_options o) {
     try {

@@ -29,7 +29,7 @@ std::vector<std::string> parts_of(const std::string& name) {
   }
 }
 
-class robot_models : public ::testing::Test {
+class RobotModels : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     m_ = new model(read_model(dir + "plant.yaml"));
@@ -44,7 +44,7 @@ class robot_models : public ::testing::Test {
   static inline automaton* plant_ = nullptr;
 };
 
-TEST_F(robot_models, the_21_events_of_table_one_in_order) {
+TEST_F(RobotModels, The21EventsOfTableOneInOrder) {
   const std::vector<std::string> table1 = {
       "start_mission",      "search",        "find_blue_unit", "find_pink_unit", "find_enemy",
       "proceed_to_supply",  "ignore_unit",   "fight_enemy",    "avoid_enemy",    "finish_supply",
@@ -63,7 +63,7 @@ TEST_F(robot_models, the_21_events_of_table_one_in_order) {
         << m_->events->name(e);
 }
 
-TEST_F(robot_models, submodels_and_who_owns_which_event) {
+TEST_F(RobotModels, SubmodelsAndWhoOwnsWhichEvent) {
   ASSERT_EQ(m_->components.size(), 3u);
   const automaton& g1 = m_->components[0];
   const automaton& g2 = m_->components[1];
@@ -84,7 +84,7 @@ TEST_F(robot_models, submodels_and_who_owns_which_event) {
   EXPECT_EQ(names(g1).size(), 21u);  // G1 synchronises with both on their events
 }
 
-TEST_F(robot_models, composed_plant_size_against_the_papers_139) {
+TEST_F(RobotModels, ComposedPlantSizeAgainstThePapers139) {
   // The paper reports 139 accessible states; ours has 92 of the 18 * 4 * 2 = 144 tuples
   // (examples/robot/README.md explains the difference).
   EXPECT_EQ(plant().num_states(), 92u);
@@ -99,7 +99,7 @@ TEST_F(robot_models, composed_plant_size_against_the_papers_139) {
   EXPECT_EQ(plant().state_name(plant().initial()), "base|full|ok");
 }
 
-TEST_F(robot_models, chi_of_the_composed_states) {
+TEST_F(RobotModels, ChiOfTheComposedStates) {
   for (state_id s = 0; s < plant().num_states(); ++s) {
     const std::string g1 = parts_of(plant().state_name(s))[0];
     double expected = 0.0;
@@ -116,7 +116,7 @@ TEST_F(robot_models, chi_of_the_composed_states) {
   }
 }
 
-TEST_F(robot_models, a_faulty_gripper_cannot_finish_a_supply) {
+TEST_F(RobotModels, AFaultyGripperCannotFinishASupply) {
   const event_id finish = *plant().events().find("finish_supply");
   for (state_id s = 0; s < plant().num_states(); ++s) {
     const auto p = parts_of(plant().state_name(s));
@@ -159,7 +159,7 @@ std::vector<std::pair<std::vector<std::string>, std::string>> enabled_decisions(
   return out;
 }
 
-TEST_F(robot_models, supervisor_s1_size_and_rules) {
+TEST_F(RobotModels, SupervisorS1SizeAndRules) {
   const supcon_result s1 = supcon(plant(), build_plant(read_model(dir + "spec-s1.yaml")));
   // The paper reports 109 states for S1.
   EXPECT_EQ(s1.supervisor.num_states(), 63u);
@@ -180,7 +180,7 @@ TEST_F(robot_models, supervisor_s1_size_and_rules) {
   EXPECT_GT(ignores, 0u);
 }
 
-TEST_F(robot_models, supervisor_s2_size_and_rules) {
+TEST_F(RobotModels, SupervisorS2SizeAndRules) {
   const supcon_result s2 = supcon(plant(), build_plant(read_model(dir + "spec-s2.yaml")));
   // The paper reports 54 states for S2.
   EXPECT_EQ(s2.supervisor.num_states(), 28u);
@@ -192,7 +192,7 @@ TEST_F(robot_models, supervisor_s2_size_and_rules) {
   }
 }
 
-TEST_F(robot_models, s2_is_more_restrictive_than_s1_and_both_than_the_plant) {
+TEST_F(RobotModels, S2IsMoreRestrictiveThanS1AndBothThanThePlant) {
   const supcon_result s1 = supcon(plant(), build_plant(read_model(dir + "spec-s1.yaml")));
   const supcon_result s2 = supcon(plant(), build_plant(read_model(dir + "spec-s2.yaml")));
   std::set<state_id> p1(s1.plant_state.begin(), s1.plant_state.end());

@@ -40,7 +40,7 @@ std::string expect_parse_error(const std::string& text) {
   return {};
 }
 
-TEST(scenario, the_shipped_scenario_reads_and_validates) {
+TEST(Scenario, TheShippedScenarioReadsAndValidates) {
   const scenario s = robot_scenario();
   EXPECT_EQ(s.name, "supply-and-combat");
   EXPECT_DOUBLE_EQ(s.supply_pink.mean, 14.0);
@@ -51,7 +51,7 @@ TEST(scenario, the_shipped_scenario_reads_and_validates) {
   EXPECT_DOUBLE_EQ(s.win_probability(0.5), 0.5 * (s.win_at_full + s.win_at_empty));
 }
 
-TEST(scenario, located_errors) {
+TEST(Scenario, LocatedErrors) {
   EXPECT_EQ(expect_parse_error("musel-scenario: 1\nsearch:\n  blue_units: 0.1\n"),
             "s.yaml:3:3: unknown key 'blue_units' in 'search' (did you mean 'blue_unit'?)");
   EXPECT_EQ(expect_parse_error("musel-scenario: 1\nsupply:\n  success: 1.5\n"),
@@ -65,7 +65,7 @@ TEST(scenario, located_errors) {
   EXPECT_NE(order.find("1 > medium > low > dead"), std::string::npos) << order;
 }
 
-TEST(simulator, same_seed_same_missions_different_seed_different_missions) {
+TEST(Simulator, SameSeedSameMissionsDifferentSeedDifferentMissions) {
   simulator sim(robot_scenario(), robot_plant());
   uniform_policy a, b;
   const run_result r1 = sim.run(a, {.missions = 200, .seed = 11});
@@ -82,7 +82,7 @@ TEST(simulator, same_seed_same_missions_different_seed_different_missions) {
   EXPECT_EQ(traces_text(r1, sim.events()), traces_text(r2, sim.events()));
 }
 
-TEST(simulator, missions_run_from_start_to_a_return_or_a_loss) {
+TEST(Simulator, MissionsRunFromStartToAReturnOrALoss) {
   const automaton plant = robot_plant();
   simulator sim(robot_scenario(), plant);
   uniform_policy g;
@@ -117,7 +117,7 @@ TEST(simulator, missions_run_from_start_to_a_return_or_a_loss) {
   EXPECT_LT(lost, 200u);
 }
 
-TEST(simulator, four_hundred_missions_each_end_once) {
+TEST(Simulator, FourHundredMissionsEachEndOnce) {
   simulator sim(robot_scenario(), robot_plant());
   uniform_policy g;
   const run_result r = sim.run(g, {.missions = 400, .seed = 5});
@@ -125,7 +125,7 @@ TEST(simulator, four_hundred_missions_each_end_once) {
   for (std::size_t i = 0; i < r.missions.size(); ++i) EXPECT_EQ(r.missions[i].index, i);
 }
 
-TEST(simulator, common_random_numbers_give_every_policy_the_same_world) {
+TEST(Simulator, CommonRandomNumbersGiveEveryPolicyTheSameWorld) {
   simulator sim(robot_scenario(), robot_plant());
   uniform_policy g;
   const automaton& plant = sim.plant();
@@ -160,7 +160,7 @@ class rogue final : public decision_policy {
   }
 };
 
-TEST(simulator, a_supervisor_that_enables_nothing_makes_the_robot_wait) {
+TEST(Simulator, ASupervisorThatEnablesNothingMakesTheRobotWait) {
   simulator sim(robot_scenario(), robot_plant());
   do_nothing p;
   const run_result r = sim.run(p, {.missions = 20, .seed = 1});
@@ -177,7 +177,7 @@ TEST(simulator, a_supervisor_that_enables_nothing_makes_the_robot_wait) {
   EXPECT_THROW(sim.run(q, {.missions = 1, .seed = 1}), model_error);
 }
 
-TEST(simulator, unmodelled_events_are_counted_never_fatal) {
+TEST(Simulator, UnmodelledEventsAreCountedNeverFatal) {
   // The plant without the gripper fault during a return trip: the robot still reports it.
   model m = read_model(dir + "plant.yaml");
   std::string text;
@@ -208,7 +208,7 @@ TEST(simulator, unmodelled_events_are_counted_never_fatal) {
   for (const auto& mr : r.missions) EXPECT_NE(mr.outcome, mission_outcome::timeout);
 }
 
-TEST(simulator, events_the_plant_lacks_are_still_reported) {
+TEST(Simulator, EventsThePlantLacksAreStillReported) {
   // A one-state plant that knows only start_mission: every other report is unmodelled.
   const automaton tiny = build_plant(parse_model_yaml(
       "musel: 1\nevents: [{name: start_mission}]\nautomata:\n  - name: g\n    initial: x\n"
@@ -221,7 +221,7 @@ TEST(simulator, events_the_plant_lacks_are_still_reported) {
   for (const auto& m : r.missions) EXPECT_EQ(m.unmodelled + 1, m.events.size());
 }
 
-TEST(simulator, controllability_must_match_the_robot) {
+TEST(Simulator, ControllabilityMustMatchTheRobot) {
   const automaton wrong = build_plant(parse_model_yaml(
       "musel: 1\nevents: [{name: start_mission, controllable: true}]\nautomata:\n  - name: g\n"
       "    initial: x\n    states: [x]\n    transitions: [[x, start_mission, x]]\n",
@@ -250,7 +250,7 @@ evaluation paper_experiment(std::uint64_t seed) {
   return evaluate_supervisors(sim, cs, {.missions = 400, .seed = seed});
 }
 
-TEST(evaluation, same_seed_same_report) {
+TEST(Evaluation, SameSeedSameReport) {
   const evaluation a = paper_experiment(2004);
   const evaluation b = paper_experiment(2004);
   EXPECT_EQ(table_text(a), table_text(b));
@@ -270,7 +270,7 @@ TEST(evaluation, same_seed_same_report) {
 // choice as the optimum at every frequently visited state on this plant, so the two differ
 // only in the few missions that reach a state where they disagree: there the optimum is
 // allowed a small shortfall (2 % of its total).
-TEST(evaluation, different_seeds_same_conclusions) {
+TEST(Evaluation, DifferentSeedsSameConclusions) {
   for (std::uint64_t seed : {2004u, 7u, 31u}) {
     const evaluation ev = paper_experiment(seed);
     const auto& g = ev.rows[0];
@@ -295,7 +295,7 @@ TEST(evaluation, different_seeds_same_conclusions) {
   }
 }
 
-TEST(evaluation, statistics_add_up) {
+TEST(Evaluation, StatisticsAddUp) {
   const evaluation ev = paper_experiment(99);
   for (const auto& row : ev.rows) {
     EXPECT_EQ(row.returned + row.robots_lost + row.timeouts, row.missions) << row.name;
@@ -311,7 +311,7 @@ TEST(evaluation, statistics_add_up) {
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 401);
 }
 
-TEST(evaluation, missions_replayed_by_name_give_the_simulators_row) {
+TEST(Evaluation, MissionsReplayedByNameGiveTheSimulatorsRow) {
   // Two independent paths to one Table III row: the simulator's own bookkeeping (ids, states
   // and performance as it ran) and a replay of the event names alone, as the Enki test bed
   // reports its missions.
@@ -349,7 +349,7 @@ TEST(evaluation, missions_replayed_by_name_give_the_simulators_row) {
   EXPECT_GT(a.robots_lost, 0u);
 }
 
-TEST(evaluation, replayed_missions_count_unknown_and_impossible_events_as_unmodelled) {
+TEST(Evaluation, ReplayedMissionsCountUnknownAndImpossibleEventsAsUnmodelled) {
   const automaton plant = robot_plant();
   const scenario_events names;
   // find_enemy cannot happen at the base; "meteor" is no event of the model; the rest is a
