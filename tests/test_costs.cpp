@@ -6,41 +6,23 @@
 
 #include "musel/io/model_file.hpp"
 
+#include "support/models.hpp"
+
 namespace fs = std::filesystem;
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
 
-const fs::path source_dir = MUSEL_SOURCE_DIR;
-const fs::path data_dir = source_dir / "tests" / "data" / "yaml";
+const fs::path data_dir = test_data_dir("yaml");
 
 std::string csv_error_of(const std::string& text) {
-  try {
-    parse_costs_csv(text, "c.csv");
-  } catch (const parse_error& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
-
-automaton machine() {
-  return build_plant(read_model(source_dir / "examples" / "three-state-machine.yaml"));
+  return message_of<parse_error>([&] { parse_costs_csv(text, "c.csv"); });
 }
 
 std::string apply_error_of(const std::string& text) {
-  automaton g = machine();
-  try {
-    apply_costs(g, parse_costs_csv(text, "c.csv"));
-  } catch (const parse_error& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
-
-double cost_of(const automaton& g, const std::string& s, const std::string& e) {
-  std::size_t i = g.find_transition(*g.find_state(s), *g.events().find(e));
-  EXPECT_NE(i, automaton::npos) << s << "," << e;
-  return i == automaton::npos ? -1.0 : g.costs()[i];
+  automaton g = example_plant("three-state-machine.yaml");
+  return message_of<parse_error>([&] { apply_costs(g, parse_costs_csv(text, "c.csv")); });
 }
 
 }  // namespace
@@ -122,7 +104,7 @@ const golden csv_cases[] = {
 INSTANTIATE_TEST_SUITE_P(Costs, CsvGolden, ::testing::ValuesIn(csv_cases));
 
 TEST(CostsCsv, ApplyReplacesAllCostsAndZeroesTheRest) {
-  automaton g = machine();
+  automaton g = example_plant("three-state-machine.yaml");
   ASSERT_TRUE(g.has_costs());
   apply_costs(g, parse_costs_csv("idle,a,0.3\nbusy,f,0.2\n", "c.csv"));
   EXPECT_EQ(cost_of(g, "idle", "a"), 0.3);
@@ -132,7 +114,7 @@ TEST(CostsCsv, ApplyReplacesAllCostsAndZeroesTheRest) {
 }
 
 TEST(CostsCsv, ApplyCollectsSeveralErrors) {
-  automaton g = machine();
+  automaton g = example_plant("three-state-machine.yaml");
   try {
     apply_costs(g, parse_costs_csv("idel,a,0.5\nidle,b,0.1\nidle,a,0.2\n", "c.csv"));
     FAIL();
@@ -146,7 +128,7 @@ TEST(CostsCsv, ApplyCollectsSeveralErrors) {
 }
 
 TEST(CostsCsv, ApiEntriesWithoutLocation) {
-  automaton g = machine();
+  automaton g = example_plant("three-state-machine.yaml");
   try {
     apply_costs(g, {cost_entry{"idle", "a", 1.5, {}}});
     FAIL();

@@ -36,22 +36,17 @@
 #include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 namespace fs = std::filesystem;
 
 namespace {
 
-const std::string dir = std::string(MUSEL_SOURCE_DIR) + "/examples/robot/";
-
-automaton robot_plant(bool costs = true) {
-  automaton g = build_plant(read_model(dir + "plant.yaml"));
-  if (costs) apply_costs(g, read_costs_csv(dir + "costs.csv"));
-  return g;
-}
-
 // S1 of the paper: supcon of the plant and the three written rules.
 automaton s1_supervisor(const automaton& plant) {
-  automaton s = supcon(plant, build_plant(read_model(dir + "spec-s1.yaml"))).supervisor;
+  automaton s = supcon(plant, example_plant("robot/spec-s1.yaml")).supervisor;
   s.set_name("S1");
   return s;
 }
@@ -59,22 +54,11 @@ automaton s1_supervisor(const automaton& plant) {
 dcm_server_config config(decide_mode mode, std::optional<supervisor> s = {}, std::string name = {},
                          bool costs = true) {
   dcm_server_config c;
-  c.plant = robot_plant(costs);
+  c.plant = costs ? costed_robot_plant() : robot_plant();
   c.initial_supervisor = std::move(s);
   c.supervisor_name = std::move(name);
   c.decide = mode;
   return c;
-}
-
-fs::path scratch(const std::string& name) {
-  fs::path p = fs::path(MUSEL_BINARY_DIR) / "test-scratch" / "dcm";
-  fs::create_directories(p);
-  return p / name;
-}
-
-double cost_of(const automaton& g, const std::string& state, const std::string& event) {
-  const state_id s = *g.find_state(state);
-  return g.costs()[g.find_transition(s, *g.events().find(event))];
 }
 
 // Drives a session to enemy_found with the battery at medium: start, a battery alert while
@@ -236,7 +220,7 @@ void check_best_mode(const std::optional<supervisor>& sup, convention conv) {
 }
 
 TEST(DcmSession, BestModePicksTheSuccessorOfLargestClosedLoopMu) {
-  const automaton plant = robot_plant();
+  const automaton plant = costed_robot_plant();
   check_best_mode(std::nullopt, convention::redistribute);
   check_best_mode(supervisor{synthesize(plant).policy}, convention::redistribute);
   check_best_mode(supervisor{s1_supervisor(plant)}, convention::redistribute);
@@ -244,7 +228,7 @@ TEST(DcmSession, BestModePicksTheSuccessorOfLargestClosedLoopMu) {
 }
 
 TEST(DcmSession, AnAutomatonSupervisorRunsBesideThePlantAndDisablesCommands) {
-  const automaton plant = robot_plant();
+  const automaton plant = costed_robot_plant();
   const automaton s1 = s1_supervisor(plant);
   dcm d(config(decide_mode::sample, supervisor{s1}, "S1"));
   dcm_session s(d);
@@ -332,17 +316,18 @@ TEST(DcmSession, ModesThatNeedCostsRefuseAPlantWithoutThem) {
   }
   EXPECT_NO_THROW(dcm{config(decide_mode::uniform, {}, {}, false)});
   // An automaton supervisor is checked against the plant even without costs.
-  EXPECT_NO_THROW(
-      (dcm{config(decide_mode::uniform, supervisor{s1_supervisor(robot_plant())}, "S1", false)}));
+  EXPECT_NO_THROW((dcm{
+      config(decide_mode::uniform, supervisor{s1_supervisor(costed_robot_plant())}, "S1", false)}));
   EXPECT_EQ(parse_decide_mode("best"), decide_mode::best);
   EXPECT_THROW(parse_decide_mode("bets"), model_error);
 }
 
 TEST(DcmSession, ANewSupervisorTakesOverAtEachSessionsNextReset) {
-  const automaton plant = robot_plant();
-  const fs::path s1_file = scratch("S1.yaml");
+  const automaton plant = costed_robot_plant();
+  const fs::path scratch = scratch_dir();
+  const fs::path s1_file = scratch / "S1.yaml";
   write_file_atomically(s1_file, to_yaml(s1_supervisor(plant)));
-  const fs::path bad_file = scratch("bad.json");
+  const fs::path bad_file = scratch / "bad.json";
   write_file_atomically(bad_file, R"({"enabled": {"no_such_state": ["fight_enemy"]}})");
 
   dcm d(config(decide_mode::sample));
@@ -362,7 +347,7 @@ TEST(DcmSession, ANewSupervisorTakesOverAtEachSessionsNextReset) {
   EXPECT_EQ(names(d, s.enabled()), std::vector<std::string>{"avoid_enemy"});
   // A bad file leaves the current supervisor in place.
   EXPECT_THROW(d.load_supervisor(bad_file), model_error);
-  EXPECT_THROW(d.load_supervisor(scratch("missing.yaml")), parse_error);
+  EXPECT_THROW(d.load_supervisor(scratch / "missing.yaml"), parse_error);
   EXPECT_EQ(d.generation(), 2u);
   EXPECT_EQ(d.supervisor_name(), "S1");
   to_enemy_at_medium(s);
@@ -403,7 +388,7 @@ TEST(DcmSession, StatsCountSessionsEventsDecisionsAndErrors) {
 }
 
 TEST(DcmSession, TheSameSeedGivesTheSameMissionThroughTwoLinks) {
-  dcm d(config(decide_mode::sample, supervisor{s1_supervisor(robot_plant())}, "S1"));
+  dcm d(config(decide_mode::sample, supervisor{s1_supervisor(costed_robot_plant())}, "S1"));
   session_link a(d);
   session_link b(d);
   std::mt19937_64 world(1);
@@ -637,10 +622,11 @@ TEST(DcmTcp, ARobotThatDisconnectsMidMissionFreesItsSession) {
 }
 
 TEST(DcmTcp, ALoadedSupervisorTakesOverAtTheNextReset) {
-  const automaton plant = robot_plant();
-  const fs::path s1_file = scratch("S1-tcp.yaml");
+  const automaton plant = costed_robot_plant();
+  const fs::path scratch = scratch_dir();
+  const fs::path s1_file = scratch / "S1.yaml";
   write_file_atomically(s1_file, to_yaml(s1_supervisor(plant)));
-  const fs::path bad_file = scratch("bad-tcp.yaml");
+  const fs::path bad_file = scratch / "bad.yaml";
   write_file_atomically(bad_file, "musel: 1\nname: x\nevents:\n  - {name: serch}\nautomata: [\n");
   dcm_server srv(config(decide_mode::sample), {.port = 0});
   srv.start();
@@ -685,7 +671,7 @@ TEST(DcmTcp, ALoadedSupervisorTakesOverAtTheNextReset) {
 
 TEST(DcmTcp, TheSameSeedGivesTheSameDecisionsInProcessAndOverTcp) {
   auto d = std::make_shared<dcm>(
-      config(decide_mode::sample, supervisor{s1_supervisor(robot_plant())}, "S1"));
+      config(decide_mode::sample, supervisor{s1_supervisor(costed_robot_plant())}, "S1"));
   dcm_server srv(d, {.port = 0});
   srv.start();
   tcp_link remote("127.0.0.1", srv.port(), quick());
@@ -944,10 +930,11 @@ std::optional<int> await_exit(pid_t pid, int seconds) {
 }
 
 TEST(DcmCli, MuselServeListensAnswersAndExitsAfterItsSessions) {
-  const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
+  const fs::path musel = musel_binary();
   if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
-  const served s = spawn_serve(musel, {"--model", dir + "plant.yaml", "--costs", dir + "costs.csv",
-                                       "--port", "0", "--sessions", "1", "--quiet"});
+  const served s =
+      spawn_serve(musel, {"--model", robot_file("plant.yaml"), "--costs", robot_file("costs.csv"),
+                          "--port", "0", "--sessions", "1", "--quiet"});
   ASSERT_GT(s.pid, 0);
   const std::string prefix = "musel serve: listening on 127.0.0.1:";
   if (s.first_line.rfind(prefix, 0) != 0) {
@@ -970,10 +957,10 @@ TEST(DcmCli, MuselServeListensAnswersAndExitsAfterItsSessions) {
 }
 
 TEST(DcmCli, MuselServeStopsCleanlyOnSigterm) {
-  const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
+  const fs::path musel = musel_binary();
   if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
   const served s = spawn_serve(
-      musel, {"--model", dir + "plant.yaml", "--decide", "uniform", "--json", "--quiet"});
+      musel, {"--model", robot_file("plant.yaml"), "--decide", "uniform", "--json", "--quiet"});
   ASSERT_GT(s.pid, 0);
   nlohmann::json j = nlohmann::json::parse(s.first_line, nullptr, false);
   if (j.is_discarded()) {

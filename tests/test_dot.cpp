@@ -10,16 +10,13 @@
 #include "musel/io/dot.hpp"
 #include "musel/io/model_file.hpp"
 
+#include "support/models.hpp"
+
 namespace fs = std::filesystem;
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
-
-const fs::path source_dir = MUSEL_SOURCE_DIR;
-
-automaton machine() {
-  return build_plant(read_model(source_dir / "examples" / "three-state-machine.yaml"));
-}
 
 bool has(const std::string& text, const std::string& part) {
   return text.find(part) != std::string::npos;
@@ -27,8 +24,7 @@ bool has(const std::string& text, const std::string& part) {
 
 // Runs `dot -Tsvg` on the text; returns false when dot rejects it. Skips when dot is missing.
 bool dot_accepts(const std::string& text, const std::string& name) {
-  fs::path dir = fs::path(MUSEL_BINARY_DIR) / "test-scratch" / "dot";
-  fs::create_directories(dir);
+  const fs::path dir = scratch_dir(name);
   fs::path in = dir / (name + ".dot");
   fs::path out = dir / (name + ".svg");
   std::ofstream(in) << text;
@@ -43,7 +39,7 @@ bool have_dot() {
 }  // namespace
 
 TEST(Dot, StatesEventsAndCosts) {
-  const std::string text = to_dot(machine());
+  const std::string text = to_dot(example_plant("three-state-machine.yaml"));
   EXPECT_EQ(text.rfind("// 'machine': 3 states, 4 transitions\n// Legend:", 0), 0u) << text;
   EXPECT_TRUE(has(text, "digraph \"machine\" {"));
   EXPECT_TRUE(has(text, "__start [shape=point, style=invis"));
@@ -61,7 +57,7 @@ TEST(Dot, StatesEventsAndCosts) {
 }
 
 TEST(Dot, WithoutCostsAndWithDashedTransitions) {
-  automaton g = machine();
+  automaton g = example_plant("three-state-machine.yaml");
   dot_options o;
   o.show_costs = false;
   o.dashed.assign(g.num_transitions(), false);
@@ -93,10 +89,9 @@ TEST(Dot, EscapesNamesAndAcceptedByGraphviz) {
   EXPECT_TRUE(has(text, "// 'odd \"name\" second line': 2 states"));
   if (!have_dot()) GTEST_SKIP() << "graphviz dot not installed";
   EXPECT_TRUE(dot_accepts(text, "escapes"));
-  EXPECT_TRUE(dot_accepts(to_dot(machine()), "machine"));
-  EXPECT_TRUE(dot_accepts(to_dot(build_plant(read_model(source_dir / "tests" / "data" / "yaml" /
-                                                        "two-component.yaml"))),
-                          "composed"));
+  EXPECT_TRUE(dot_accepts(to_dot(example_plant("three-state-machine.yaml")), "machine"));
+  EXPECT_TRUE(dot_accepts(
+      to_dot(build_plant(read_model(test_data_dir("yaml") / "two-component.yaml"))), "composed"));
   EXPECT_FALSE(dot_accepts("digraph { a -> }", "broken"));  // the check itself can fail
 }
 

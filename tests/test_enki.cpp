@@ -13,33 +13,24 @@
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
 
+#include "support/models.hpp"
+
 namespace musel {
 namespace {
 
-const std::string source_dir = MUSEL_SOURCE_DIR;
-const std::string arena_file = source_dir + "/examples/robot/arena.yaml";
-
-const arena_scenario& shipped() {
-  static const arena_scenario s = read_arena_scenario(arena_file);
-  return s;
-}
-
-const automaton& plant() {
-  static const automaton p = build_plant(read_model(source_dir + "/examples/robot/plant.yaml"));
-  return p;
-}
+using namespace fixtures;
 
 dcm& open_plant_dcm() {
-  static dcm d(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+  static dcm d(dcm_server_config{.plant = cached_robot_plant(), .decide = decide_mode::uniform});
   return d;
 }
 
 std::string error_of(const std::string& file) {
   try {
-    read_arena_scenario(source_dir + "/tests/data/arena/" + file);
+    read_arena_scenario(test_data_dir("arena") / file);
   } catch (const parse_error& e) {
     std::string m = e.diagnostics().front().str();
-    const std::string prefix = source_dir + "/tests/data/arena/";
+    const std::string prefix = test_data_dir("arena").string() + "/";
     if (m.rfind(prefix, 0) == 0) m = m.substr(prefix.size());
     return m;
   }
@@ -50,7 +41,7 @@ std::string error_of(const std::string& file) {
 // ---------------------------------------------------------------- scenario files
 
 TEST(EnkiArena, ReadsTheShippedArena) {
-  const arena_scenario& s = shipped();
+  const arena_scenario& s = robot_arena();
   EXPECT_EQ(s.name, "supply-and-combat-arena");
   EXPECT_EQ(s.width, 1000.0);
   EXPECT_EQ(s.height, 700.0);
@@ -96,7 +87,7 @@ TEST(EnkiArena, RejectsOtherFiles) {
             "t.yaml:2:33: mission.physics_oversampling must be in [1, 100], got 0");
   EXPECT_EQ(message("musel-arena: 1\nevents: {find_enemy: }\n"),
             "t.yaml:2:22: events.find_enemy must be a single value");
-  EXPECT_THROW(read_arena_scenario(source_dir + "/tests/data/arena/missing.yaml"), parse_error);
+  EXPECT_THROW(read_arena_scenario(test_data_dir("arena") / "missing.yaml"), parse_error);
 }
 
 // ---------------------------------------------------------------- behaviours in isolation
@@ -108,7 +99,7 @@ double distance(const pose& p, vec2 q) {
 TEST(EnkiWorld, GoingHomeReachesTheBaseFromEveryBay) {
   const pose starts[] = {{900, 620, 0.0}, {900, 250, 2.0}, {520, 620, -1.0}, {250, 600, 3.0}};
   for (const pose& p : starts) {
-    arena_world w(shipped(), 11, 0);
+    arena_world w(robot_arena(), 11, 0);
     w.place_robot(p);
     w.place_enemy({980, 680, 0.0});  // out of the way: this is about the walls
     w.set_behaviour(arena_behaviour::go_home);
@@ -121,7 +112,7 @@ TEST(EnkiWorld, GoingHomeReachesTheBaseFromEveryBay) {
 }
 
 TEST(EnkiWorld, SupplyCompletesAfterItsTimeInContact) {
-  arena_scenario s = shipped();
+  arena_scenario s = robot_arena();
   s.supply.fail_rate = 0.0;
   s.gripper_fault_rate = 0.0;
   arena_world w(s, 3, 0);
@@ -142,7 +133,7 @@ TEST(EnkiWorld, SupplyCompletesAfterItsTimeInContact) {
 }
 
 TEST(EnkiWorld, AFaultyGripperFailsTheSupplyAtContact) {
-  arena_scenario s = shipped();
+  arena_scenario s = robot_arena();
   s.gripper_fault_rate = 1000.0;  // fails at once away from the base
   arena_world w(s, 3, 0);
   w.place_robot({s.blue.position.x + 80, s.blue.position.y - 40, 2.7});
@@ -156,7 +147,7 @@ TEST(EnkiWorld, AFaultyGripperFailsTheSupplyAtContact) {
 }
 
 TEST(EnkiWorld, WaitingStopsTheMotorsAndDrainsOnlyTheWaitingRate) {
-  arena_world w(shipped(), 5, 0);
+  arena_world w(robot_arena(), 5, 0);
   w.place_enemy({980, 680, 0.0});  // a pursuing enemy would push the robot
   w.place_robot({500, 600, 0.3});
   w.set_behaviour(arena_behaviour::search);
@@ -173,13 +164,13 @@ TEST(EnkiWorld, WaitingStopsTheMotorsAndDrainsOnlyTheWaitingRate) {
   EXPECT_NEAR(w.robot().y, p.y, 1e-9);
   EXPECT_EQ(w.odometry(), odo);
   EXPECT_NEAR(b - w.battery(),
-              50 * shipped().control_period() *
-                  shipped().battery.per_second[static_cast<int>(activity::waiting)],
+              50 * robot_arena().control_period() *
+                  robot_arena().battery.per_second[static_cast<int>(activity::waiting)],
               1e-12);
 }
 
 TEST(EnkiWorld, TheDetectorNeedsRangeAndLineOfSight) {
-  const arena_scenario& s = shipped();
+  const arena_scenario& s = robot_arena();
   arena_world w(s, 1, 0);
   w.place_enemy({980, 680, 0.0});
   w.place_robot({s.blue.position.x + 60, s.blue.position.y, 0.0});
@@ -203,12 +194,12 @@ class scripted_link final : public dcm_link {
   explicit scripted_link(std::vector<std::string> preferences)
       : preferences_(std::move(preferences)) {}
   dcm_reply reset(std::uint64_t) override {
-    state_ = plant().initial();
+    state_ = cached_robot_plant().initial();
     return answer({});
   }
   dcm_reply report(std::string_view event, std::span<const std::string> offered) override {
-    const auto e = plant().events().find(std::string(event));
-    const state_id to = e ? plant().next(state_, *e) : no_state;
+    const auto e = cached_robot_plant().events().find(std::string(event));
+    const state_id to = e ? cached_robot_plant().next(state_, *e) : no_state;
     if (to == no_state) {
       dcm_reply r = answer(offered);
       r.ok = false;
@@ -224,9 +215,9 @@ class scripted_link final : public dcm_link {
   dcm_reply answer(std::span<const std::string> offered) {
     dcm_reply r;
     r.plant_state = state_;
-    for (const auto& t : plant().out(state_))
-      if (plant().events().controllable(t.event))
-        r.enabled.push_back(plant().events().name(t.event));
+    for (const auto& t : cached_robot_plant().out(state_))
+      if (cached_robot_plant().events().controllable(t.event))
+        r.enabled.push_back(cached_robot_plant().events().name(t.event));
     auto ok = [&](const std::string& n) {
       return std::find(r.enabled.begin(), r.enabled.end(), n) != r.enabled.end() &&
              (offered.empty() || std::find(offered.begin(), offered.end(), n) != offered.end());
@@ -283,12 +274,13 @@ class faulty_link final : public dcm_link {
 
 // Replays the events through the plant: all must be possible where they happen.
 bool accepted_by_plant(const arena_mission& m, std::string* where) {
-  state_id q = plant().initial();
+  state_id q = cached_robot_plant().initial();
   for (std::size_t i = 0; i < m.events.size(); ++i) {
-    const auto e = plant().events().find(m.events[i]);
-    const state_id to = e ? plant().next(q, *e) : no_state;
+    const auto e = cached_robot_plant().events().find(m.events[i]);
+    const state_id to = e ? cached_robot_plant().next(q, *e) : no_state;
     if (to == no_state) {
-      *where = "event " + std::to_string(i) + " '" + m.events[i] + "' at " + plant().state_name(q);
+      *where = "event " + std::to_string(i) + " '" + m.events[i] + "' at " +
+               cached_robot_plant().state_name(q);
       return false;
     }
     q = to;
@@ -309,7 +301,7 @@ void expect_same(const arena_mission& a, const arena_mission& b) {
 // ---------------------------------------------------------------- missions
 
 TEST(EnkiMissions, OpenPlantMissionsFollowThePlantModel) {
-  arena_runner runner(shipped());
+  arena_runner runner(robot_arena());
   session_link link(open_plant_dcm());
   std::size_t outcomes[4] = {};
   for (std::size_t i = 0; i < 40; ++i) {
@@ -326,20 +318,20 @@ TEST(EnkiMissions, OpenPlantMissionsFollowThePlantModel) {
     switch (m.outcome) {
       case mission_outcome::returned:
         EXPECT_EQ(last, "return_successfully");
-        EXPECT_LE(distance(m.event_poses.back(), shipped().base), shipped().base_radius);
+        EXPECT_LE(distance(m.event_poses.back(), robot_arena().base), robot_arena().base_radius);
         break;
       case mission_outcome::destroyed:
         EXPECT_EQ(last, "lose_fight");
         break;
       case mission_outcome::stranded:
         EXPECT_EQ(last, "battery_dead");
-        EXPECT_LE(m.final_battery, shipped().battery.dead);
+        EXPECT_LE(m.final_battery, robot_arena().battery.dead);
         break;
       case mission_outcome::timeout:
         ADD_FAILURE() << "mission " << i << " timed out";
         break;
     }
-    EXPECT_NEAR(m.duration, m.control_steps * shipped().control_period(), 1e-6);
+    EXPECT_NEAR(m.duration, m.control_steps * robot_arena().control_period(), 1e-6);
     ++outcomes[static_cast<int>(m.outcome)];
   }
   EXPECT_GT(outcomes[static_cast<int>(mission_outcome::returned)], 20u);
@@ -347,7 +339,7 @@ TEST(EnkiMissions, OpenPlantMissionsFollowThePlantModel) {
 }
 
 TEST(EnkiMissions, TheSameSeedGivesTheSameMissions) {
-  arena_runner runner(shipped());
+  arena_runner runner(robot_arena());
   arena_run_options o;
   o.record_trajectory = true;
   for (std::size_t i = 0; i < 4; ++i) {
@@ -362,7 +354,7 @@ TEST(EnkiMissions, TheSameSeedGivesTheSameMissions) {
 }
 
 TEST(EnkiMissions, TwoThreadsGiveTheSameMissionsAsOne) {
-  arena_runner runner(shipped());
+  arena_runner runner(robot_arena());
   arena_run_options o;
   o.record_trajectory = true;
   constexpr std::size_t n = 8;
@@ -387,7 +379,7 @@ TEST(EnkiMissions, TwoThreadsGiveTheSameMissionsAsOne) {
 TEST(EnkiMissions, BatteryReportsComeOnceEachInOrder) {
   // A robot that never gives up searches until its battery dies.
   scripted_link insistent({"ignore_anomaly", "search", "ignore_unit", "avoid_enemy"});
-  arena_runner runner(shipped());
+  arena_runner runner(robot_arena());
   const arena_mission m = runner.run_mission(insistent, 0, 9);
   EXPECT_EQ(m.outcome, mission_outcome::stranded);
   EXPECT_EQ(m.dcm_errors, 0u);
@@ -402,10 +394,10 @@ TEST(EnkiMissions, BatteryReportsComeOnceEachInOrder) {
 
 TEST(EnkiMissions, AnIgnoredUnitIsNotReportedAgainBeforeTheRobotLeavesIt) {
   scripted_link ignorer({"ignore_unit", "avoid_enemy", "ignore_anomaly", "search"});
-  arena_runner runner(shipped());
+  arena_runner runner(robot_arena());
   arena_run_options o;
   o.record_trajectory = true;
-  const arena_scenario& s = shipped();
+  const arena_scenario& s = robot_arena();
   std::size_t finds = 0;
   for (std::size_t i = 0; i < 3; ++i) {
     const arena_mission m = runner.run_mission(ignorer, i, 21, o);
@@ -435,7 +427,7 @@ TEST(EnkiMissions, AnIgnoredUnitIsNotReportedAgainBeforeTheRobotLeavesIt) {
 }
 
 TEST(EnkiMissions, ALostDcmStopsTheRobotAndKeepsTheEvents) {
-  arena_runner runner(shipped());
+  arena_runner runner(robot_arena());
   session_link full(open_plant_dcm());
   const arena_mission whole = runner.run_mission(full, 3, 2004);
   ASSERT_GT(whole.events.size(), 4u);
@@ -455,7 +447,7 @@ TEST(EnkiMissions, ALostDcmStopsTheRobotAndKeepsTheEvents) {
 }
 
 TEST(EnkiMissions, RefusedEventsAreCountedAndKept) {
-  arena_runner runner(shipped());
+  arena_runner runner(robot_arena());
   std::size_t refused = 0, with_fault = 0;
   for (std::size_t i = 0; i < 6; ++i) {
     session_link inner(open_plant_dcm());
@@ -474,7 +466,7 @@ TEST(EnkiMissions, RefusedEventsAreCountedAndKept) {
 }
 
 TEST(EnkiMissions, WithoutADecisionTheRobotWaitsAndAsksAgain) {
-  arena_runner runner(shipped());
+  arena_runner runner(robot_arena());
   session_link inner(open_plant_dcm());
   faulty_link link(inner);
   link.withhold = 1;  // the first decision point gets no command
@@ -500,23 +492,23 @@ TEST(EnkiMissions, WithoutADecisionTheRobotWaitsAndAsksAgain) {
   EXPECT_TRUE(m.events[2].rfind("battery_", 0) == 0 || m.events[2] == "gripper_fault")
       << m.events[2];
   // Asked again, the DCM answered the pending offer: the robot started that command.
-  const auto e = plant().events().find(m.events[3]);
+  const auto e = cached_robot_plant().events().find(m.events[3]);
   ASSERT_TRUE(e.has_value());
-  EXPECT_TRUE(plant().events().controllable(*e)) << m.events[3];
+  EXPECT_TRUE(cached_robot_plant().events().controllable(*e)) << m.events[3];
 }
 
 TEST(EnkiMissions, SnapshotIsAPng) {
-  arena_runner runner(shipped());
+  arena_runner runner(robot_arena());
   session_link link(open_plant_dcm());
   arena_run_options o;
   o.record_trajectory = true;
   const arena_mission m = runner.run_mission(link, 1, 2004, o);
-  const std::filesystem::path png =
-      std::filesystem::path(MUSEL_BINARY_DIR) / "test_enki_snapshot.png";
+  const std::filesystem::path png = scratch_dir() / "snapshot.png";
   std::filesystem::remove(png);
-  EXPECT_THROW(write_snapshot_png(shipped(), m, png, "/nonexistent/gnuplot"), std::runtime_error);
+  EXPECT_THROW(write_snapshot_png(robot_arena(), m, png, "/nonexistent/gnuplot"),
+               std::runtime_error);
   EXPECT_FALSE(std::filesystem::exists(png));
-  write_snapshot_png(shipped(), m, png);
+  write_snapshot_png(robot_arena(), m, png);
   std::ifstream in(png, std::ios::binary);
   char magic[8] = {};
   in.read(magic, 8);

@@ -13,7 +13,10 @@
 #include "musel/error.hpp"
 #include "musel/io/gen.hpp"
 
+#include "support/fixtures.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
 
@@ -21,14 +24,9 @@ automaton gen(const std::string& text) {
   return parse_gen(text, "t.gen");
 }
 
-// The message parse_gen throws for `text`, or "no error".
+// The message parse_gen throws for `text`, or "(no error)".
 std::string error_of(const std::string& text) {
-  try {
-    (void)parse_gen(text, "t.gen");
-  } catch (const parse_error& e) {
-    return e.what();
-  }
-  return "no error";
+  return message_of<parse_error>([&] { (void)parse_gen(text, "t.gen"); });
 }
 
 std::string event_name(const automaton& g, event_id e) {
@@ -473,7 +471,7 @@ TEST(GenRead, LargeFileIsReadInOnePass) {
 }
 
 TEST(GenRead, ReadGenFromFile) {
-  const auto path = std::filesystem::temp_directory_path() / "musel_test_gen_read.gen";
+  const auto path = scratch_dir() / "read.gen";
   {
     std::ofstream out(path, std::ios::binary);
     out << simple;
@@ -846,11 +844,7 @@ struct hostile_case {
 class GenHostile : public testing::TestWithParam<hostile_case> {};
 
 TEST_P(GenHostile, Outcome) {
-  const std::filesystem::path path =
-      std::filesystem::path(MUSEL_SOURCE_DIR) / "tests/data/gen" / GetParam().file;
-  std::ifstream in(path, std::ios::binary);
-  ASSERT_TRUE(in) << path;
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string text = read_file(test_data_dir("gen") / GetParam().file);
   std::string outcome;
   try {
     automaton g = parse_gen(text, GetParam().file);
@@ -886,7 +880,7 @@ INSTANTIATE_TEST_SUITE_P(Gen, GenHostile, testing::ValuesIn(hostile_cases),
                          });
 
 TEST(GenHostile, IndexBoundaryNames) {
-  automaton g = read_gen(std::string(MUSEL_SOURCE_DIR) + "/tests/data/gen/index_boundary.gen");
+  automaton g = read_gen((test_data_dir("gen") / "index_boundary.gen").string());
   EXPECT_EQ(g.state_name(0), "#4294967290");
   EXPECT_EQ(g.state_name(5), "#4294967295");
   EXPECT_EQ(g.initial(), 5u);

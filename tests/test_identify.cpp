@@ -12,15 +12,12 @@
 #include "musel/io/model_file.hpp"
 #include "musel/measure/measure.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
-
-const std::string examples = std::string(MUSEL_SOURCE_DIR) + "/examples/";
-
-automaton three_state_machine() {
-  return build_plant(read_model(examples + "three-state-machine.yaml"));
-}
 
 TEST(Hoeffding, BoundAndSampleSize) {
   // BACKGROUND §5: ε = 0.02 at α = 0.05 needs 4612 visits.
@@ -85,13 +82,13 @@ void expect_within_hoeffding(const automaton& g, std::size_t walks, std::uint64_
 }
 
 TEST(Identify, ThreeStateMachineWithinTheHoeffdingBound) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   ASSERT_TRUE(g.has_costs());
   expect_within_hoeffding(g, 3000, 17);
 }
 
 TEST(Identify, RobotPlantWithinTheHoeffdingBound) {
-  automaton g = build_plant(read_model(examples + "robot/plant.yaml"));
+  automaton g = robot_plant();
   // Known costs: at each state, unequal shares of 0.97 (θ = 0.03), heavier on later events.
   std::vector<double> c(g.num_transitions());
   for (state_id q = 0; q < g.num_states(); ++q) {
@@ -107,7 +104,7 @@ TEST(Identify, RobotPlantWithinTheHoeffdingBound) {
 }
 
 TEST(Identify, TheErrorShrinksWithMoreVisits) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   identify_options o;
   o.theta = 0.0;
   o.restart_each_line = true;
@@ -122,7 +119,7 @@ TEST(Identify, TheErrorShrinksWithMoreVisits) {
 }
 
 TEST(Identify, RecursiveEstimateIsTheFrequencyWithResidue) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   const auto traces = sample_walks(g, 500, 3);
   identify_options o;
   o.theta = 0.05;
@@ -139,7 +136,7 @@ TEST(Identify, RecursiveEstimateIsTheFrequencyWithResidue) {
 }
 
 TEST(Identify, UnmodelledEventsAreReportedAndRaiseTheta) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   // idle -a-> busy -b-> idle; "f" at idle is not allowed there; "zap" is no event at all.
   const auto traces = parse_traces("a b f a\na zap b\n", "t.txt");
   identify_options o;
@@ -177,7 +174,7 @@ TEST(Identify, UnmodelledEventsAreReportedAndRaiseTheta) {
 }
 
 TEST(Identify, UnvisitedStatesGetTheDocumentedFallback) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   const auto traces = parse_traces("a b a b\n", "t.txt");  // never reaches "down"
   identify_options o;
   o.theta = 0.02;
@@ -195,7 +192,7 @@ TEST(Identify, UnvisitedStatesGetTheDocumentedFallback) {
 }
 
 TEST(Identify, StateCarriesOverLinesAndRestartsWhenItMust) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   // Line 1 ends in busy; line 2 starts with b, which busy allows: carried over.
   // Line 3 starts with a at idle... line 2 ended in idle, fine. Line 4 starts with a after
   // line 3 ended in busy, which cannot take a while the initial state can: a restart.
@@ -212,7 +209,7 @@ TEST(Identify, StateCarriesOverLinesAndRestartsWhenItMust) {
 }
 
 TEST(Identify, HistoryOfTrackedEntries) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   identify_options o;
   o.theta = 0.0;
   o.restart_each_line = true;
@@ -245,7 +242,7 @@ TEST(Identify, HistoryOfTrackedEntries) {
 }
 
 TEST(Identify, AutomaticTrackingPicksBusyEntriesAtStatesWithAChoice) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   identify_options o;
   o.restart_each_line = true;
   const identification id = identify(g, sample_walks(g, 200, 2), o);
@@ -254,19 +251,19 @@ TEST(Identify, AutomaticTrackingPicksBusyEntriesAtStatesWithAChoice) {
 }
 
 TEST(Identify, CostsCsvRoundTrip) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   const identification id = identify(g, sample_walks(g, 300, 4), {.theta = 0.01});
   const std::string csv = to_costs_csv(id.plant);
   automaton back = g;
   apply_costs(back, parse_costs_csv(csv, "c.csv"));
   for (std::size_t t = 0; t < g.num_transitions(); ++t)
     EXPECT_DOUBLE_EQ(back.costs()[t], id.plant.costs()[t]);
-  automaton bare = build_plant(read_model(examples + "robot/plant.yaml"));
+  automaton bare = robot_plant();
   EXPECT_THROW(to_costs_csv(bare), model_error);
 }
 
 TEST(Identify, RejectsBadOptions) {
-  const automaton g = three_state_machine();
+  const automaton g = example_plant("three-state-machine.yaml");
   EXPECT_THROW(identify(g, {}, {.theta = 1.0}), model_error);
   EXPECT_THROW(identify(g, {}, {.theta = -0.1}), model_error);
   EXPECT_THROW(identify(g, {}, {.theta = 0.01, .alpha = 0.0}), model_error);

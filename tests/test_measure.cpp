@@ -15,7 +15,10 @@
 #include "musel/generate/generate.hpp"
 #include "musel/measure/measure.hpp"
 
+#include "support/fixtures.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
 
@@ -92,15 +95,6 @@ double max_diff(std::span<const double> a, std::span<const double> b) {
   for (std::size_t i = 0; i < std::min(a.size(), b.size()); ++i)
     d = std::max(d, std::abs(a[i] - b[i]));
   return d;
-}
-
-std::string message_of(auto&& f) {
-  try {
-    f();
-  } catch (const model_error& e) {
-    return e.what();
-  }
-  return "(no model_error)";
 }
 
 struct solver_case {
@@ -364,7 +358,8 @@ TEST(Measure, WarmStartReducesIterations) {
   std::vector<double> wrong(3, 0.0);
   o.warm_start = wrong;
   o.method = solver_method::gauss_seidel;
-  EXPECT_EQ(message_of([&] { measure(g, o); }), "warm start has 3 values for 5000 states");
+  EXPECT_EQ(message_of<model_error>([&] { measure(g, o); }),
+            "warm start has 3 values for 5000 states");
 }
 
 TEST(Measure, TauNearOneIsIllConditioned) {
@@ -444,12 +439,12 @@ TEST(Costs, SumNotBelowOneNamesStateAndSum) {
                                                                   {"busy", "f", "down", 0.55},
                                                                   {"down", "r", "idle", 0.6}});
   const std::string want = "state 'busy': event costs sum to 1.05, must be below 1";
-  EXPECT_EQ(message_of([&] { validate_costs(g); }), want);
-  EXPECT_EQ(message_of([&] { measure(g); }), want);
-  EXPECT_EQ(message_of([&] { monte_carlo_measure(g, 0, 10, 1); }), want);
+  EXPECT_EQ(message_of<model_error>([&] { validate_costs(g); }), want);
+  EXPECT_EQ(message_of<model_error>([&] { measure(g); }), want);
+  EXPECT_EQ(message_of<model_error>([&] { monte_carlo_measure(g, 0, 10, 1); }), want);
   const automaton one =
       make_plant({{"s", 0.0}, {"t", 0.0}}, {{"s", "a", "t", 0.5}, {"s", "b", "s", 0.5}});
-  EXPECT_EQ(message_of([&] { validate_costs(one); }),
+  EXPECT_EQ(message_of<model_error>([&] { validate_costs(one); }),
             "state 's': event costs sum to 1, must be below 1");
 }
 
@@ -458,23 +453,26 @@ TEST(Costs, BadSingleCostsNameStateAndEvent) {
     return make_plant({{"idle", 0.2}, {"busy", 0.0}},
                       {{"idle", "a", "busy", cost}, {"busy", "b", "idle", 0.4}});
   };
-  EXPECT_EQ(message_of([&] { validate_costs(plant(-0.1)); }),
+  EXPECT_EQ(message_of<model_error>([&] { validate_costs(plant(-0.1)); }),
             "state 'idle', event 'a': cost -0.1 is negative");
-  EXPECT_EQ(message_of([&] { measure(plant(-0.1)); }),
+  EXPECT_EQ(message_of<model_error>([&] { measure(plant(-0.1)); }),
             "state 'idle', event 'a': cost -0.1 is negative");
-  EXPECT_EQ(message_of([&] { validate_costs(plant(1.0)); }),
+  EXPECT_EQ(message_of<model_error>([&] { validate_costs(plant(1.0)); }),
             "state 'idle', event 'a': cost 1 is not below 1");
-  EXPECT_EQ(message_of([&] { validate_costs(plant(std::numeric_limits<double>::quiet_NaN())); }),
+  EXPECT_EQ(message_of<model_error>(
+                [&] { validate_costs(plant(std::numeric_limits<double>::quiet_NaN())); }),
             "state 'idle', event 'a': cost nan is not finite");
-  EXPECT_EQ(message_of([&] { measure(plant(std::numeric_limits<double>::infinity())); }),
-            "state 'idle', event 'a': cost inf is not finite");
+  EXPECT_EQ(
+      message_of<model_error>([&] { measure(plant(std::numeric_limits<double>::infinity())); }),
+      "state 'idle', event 'a': cost inf is not finite");
 }
 
 TEST(Costs, FirstOffenderInStateOrderEvenWhenBuiltInParallel) {
   automaton g = random_chain(200000, 10, 0.9, 0.99, 0.0, 37);
   g.set_cost(g.offsets()[150000] + 3, -0.5);
   g.set_cost(g.offsets()[170000] + 1, 2.0);
-  EXPECT_EQ(message_of([&] { measure(g); }), "state '150000', event 'e3': cost -0.5 is negative");
+  EXPECT_EQ(message_of<model_error>([&] { measure(g); }),
+            "state '150000', event 'e3': cost -0.5 is negative");
 }
 
 TEST(Costs, MissingCostsAreAnError) {
@@ -486,9 +484,9 @@ TEST(Costs, MissingCostsAreAnError) {
   const automaton g = std::move(b).build();
   const std::string want =
       "automaton 'plant' has no event costs: the measure needs a cost on every transition";
-  EXPECT_EQ(message_of([&] { validate_costs(g); }), want);
-  EXPECT_EQ(message_of([&] { measure(g); }), want);
-  EXPECT_EQ(message_of([&] { total_costs(g); }), want);
+  EXPECT_EQ(message_of<model_error>([&] { validate_costs(g); }), want);
+  EXPECT_EQ(message_of<model_error>([&] { measure(g); }), want);
+  EXPECT_EQ(message_of<model_error>([&] { total_costs(g); }), want);
 }
 
 TEST(Measure, NegativeToleranceIsRejected) {
@@ -502,7 +500,7 @@ TEST(SolverNames, RoundTripAndHints) {
                  solver_method::bicgstab})
     EXPECT_EQ(parse_solver_method(to_string(m)), m);
   EXPECT_EQ(to_string(solver_method::gauss_seidel), "gauss-seidel");
-  EXPECT_EQ(message_of([] { parse_solver_method("gauss_seidel"); }),
+  EXPECT_EQ(message_of<model_error>([] { parse_solver_method("gauss_seidel"); }),
             "unknown solver method 'gauss_seidel' (did you mean 'gauss-seidel'?); use "
             "automatic, direct, gauss-seidel or bicgstab");
   EXPECT_EQ(to_string(solve_status::not_converged), "not-converged");
@@ -545,7 +543,7 @@ TEST(MonteCarlo, DeterministicPerSeedAndChecksArguments) {
   const auto dead = monte_carlo_measure(loop_and_dead_end(), 2, 100, 1);
   EXPECT_EQ(dead.mean, -1.0);
   EXPECT_EQ(dead.standard_error, 0.0);
-  EXPECT_EQ(message_of([&] { monte_carlo_measure(g, 4, 10, 1); }),
+  EXPECT_EQ(message_of<model_error>([&] { monte_carlo_measure(g, 4, 10, 1); }),
             "Monte Carlo start state 4 does not exist (4 states)");
   EXPECT_THROW(monte_carlo_measure(g, 0, 0, 1), model_error);
 }

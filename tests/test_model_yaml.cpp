@@ -11,42 +11,28 @@
 #include "musel/compose/compose.hpp"
 #include "musel/io/model_file.hpp"
 
+#include "support/models.hpp"
+
 namespace fs = std::filesystem;
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
 
-const fs::path source_dir = MUSEL_SOURCE_DIR;
-const fs::path data_dir = source_dir / "tests" / "data" / "yaml";
+const fs::path data_dir = test_data_dir("yaml");
 
 std::string parse_error_of(const std::string& text) {
-  try {
-    parse_model_yaml(text, "m.yaml");
-  } catch (const parse_error& e) {
-    return e.what();
-  }
-  return "(no error)";
+  return message_of<parse_error>([&] { parse_model_yaml(text, "m.yaml"); });
 }
 
 std::string plant_error_of(const std::string& text) {
-  try {
-    build_plant(parse_model_yaml(text, "m.yaml"));
-  } catch (const parse_error& e) {
-    return e.what();
-  }
-  return "(no error)";
+  return message_of<parse_error>([&] { build_plant(parse_model_yaml(text, "m.yaml")); });
 }
 
 state_id state(const automaton& g, const std::string& name) {
   auto s = g.find_state(name);
   if (!s) throw std::runtime_error("no state " + name);
   return *s;
-}
-
-double cost_of(const automaton& g, const std::string& s, const std::string& e) {
-  std::size_t i = g.find_transition(state(g, s), *g.events().find(e));
-  if (i == automaton::npos) throw std::runtime_error("no transition " + s + "," + e);
-  return g.costs()[i];
 }
 
 // Structural equality by names: same states, χ, marks, initial, events, transitions, costs.
@@ -73,18 +59,10 @@ void expect_same(const automaton& a, const automaton& b) {
   EXPECT_TRUE(std::equal(a.costs().begin(), a.costs().end(), b.costs().begin(), b.costs().end()));
 }
 
-// A fresh empty folder under the build tree.
-fs::path scratch(const std::string& name) {
-  fs::path dir = fs::path(MUSEL_BINARY_DIR) / "test-scratch" / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
 }  // namespace
 
 TEST(ModelYaml, ReadsTheThreeStateExample) {
-  model m = read_model(source_dir / "examples" / "three-state-machine.yaml");
+  model m = read_model(example_file("three-state-machine.yaml"));
   EXPECT_EQ(m.name, "three-state-machine");
   ASSERT_EQ(m.components.size(), 1u);
   ASSERT_EQ(m.events->size(), 4u);
@@ -113,7 +91,7 @@ TEST(ModelYaml, ReadsTheThreeStateExample) {
 }
 
 TEST(ModelYaml, JsonModelReadsLikeTheYamlOne) {
-  automaton yaml = build_plant(read_model(source_dir / "examples" / "three-state-machine.yaml"));
+  automaton yaml = example_plant("three-state-machine.yaml");
   automaton json = build_plant(read_model(data_dir / "three-state-machine.json"));
   expect_same(yaml, json);
 }
@@ -611,7 +589,7 @@ TEST(ModelYaml, ReadModelRejectsUnknownExtensionsAndMissingFiles) {
 }
 
 TEST(ModelYaml, YamlRoundTripOfTheExample) {
-  automaton g = build_plant(read_model(source_dir / "examples" / "three-state-machine.yaml"));
+  automaton g = example_plant("three-state-machine.yaml");
   const std::string text = to_yaml(g);
   automaton back = build_plant(parse_model_yaml(text, "back.yaml"));
   expect_same(g, back);
@@ -680,19 +658,16 @@ TEST(ModelYaml, AutomatonWithoutInitialStateCannotBeWritten) {
 }
 
 TEST(AtomicWrite, WritesAndReplaces) {
-  fs::path dir = scratch("atomic");
+  fs::path dir = scratch_dir();
   fs::path file = dir / "out.txt";
   write_file_atomically(file, "first");
   write_file_atomically(file, "second");
-  std::ifstream in(file);
-  std::stringstream text;
-  text << in.rdbuf();
-  EXPECT_EQ(text.str(), "second");
+  EXPECT_EQ(read_file(file), "second");
   EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1);
 }
 
 TEST(AtomicWrite, MissingFolderFailsAndLeavesNothing) {
-  fs::path dir = scratch("atomic-missing");
+  fs::path dir = scratch_dir();
   fs::path file = dir / "no" / "such" / "folder" / "out.yaml";
   EXPECT_THROW(write_file_atomically(file, "x"), std::runtime_error);
   EXPECT_FALSE(fs::exists(dir / "no"));
@@ -700,7 +675,7 @@ TEST(AtomicWrite, MissingFolderFailsAndLeavesNothing) {
 }
 
 TEST(AtomicWrite, FailedRenameRemovesTheTemporaryFile) {
-  fs::path dir = scratch("atomic-rename");
+  fs::path dir = scratch_dir();
   fs::create_directories(dir / "taken" / "inside");  // a non-empty folder cannot be replaced
   EXPECT_THROW(write_file_atomically(dir / "taken", "x"), std::runtime_error);
   EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1);
@@ -708,8 +683,8 @@ TEST(AtomicWrite, FailedRenameRemovesTheTemporaryFile) {
 }
 
 TEST(WriteAutomaton, ByExtension) {
-  fs::path dir = scratch("write-automaton");
-  automaton g = build_plant(read_model(source_dir / "examples" / "three-state-machine.yaml"));
+  fs::path dir = scratch_dir();
+  automaton g = example_plant("three-state-machine.yaml");
   write_automaton(g, dir / "g.yaml");
   write_automaton(g, dir / "g.JSON");
   write_automaton(g, dir / "g.dot");

@@ -14,19 +14,13 @@
 #include "musel/report/paper.hpp"
 #include "report/gnuplot.hpp"
 
+#include "support/fixtures.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 namespace fs = std::filesystem;
 
 namespace {
-
-const fs::path robot = fs::path(MUSEL_SOURCE_DIR) / "examples/robot";
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // The report without its wall-clock lines (docs/paper.md: every timing is on a line that says
 // "wall time").
@@ -38,15 +32,9 @@ std::string without_timings(const std::string& text) {
   return out;
 }
 
-fs::path scratch(const std::string& name) {
-  const fs::path p = fs::path(MUSEL_BINARY_DIR) / "test-paper-scratch" / name;
-  fs::remove_all(p);
-  return p;
-}
-
 paper_options options_for(std::uint64_t seed, const fs::path& out = {}) {
   paper_options o;
-  o.robot_dir = robot;
+  o.robot_dir = robot_dir();
   o.out = out;
   o.seed = seed;
   return o;
@@ -66,9 +54,9 @@ const paper_result& default_run() {
 }  // namespace
 
 TEST(Paper, TheSameSeedGivesTheSameReportAndFiles) {
-  const fs::path dir_a = scratch("same-a");
+  const fs::path dir_a = scratch_dir("same-a");
   const paper_result a = run_paper(options_for(2004, dir_a));
-  const fs::path dir_b = scratch("same-b");
+  const fs::path dir_b = scratch_dir("same-b");
   paper_options ob = options_for(2004, dir_b);
   ob.threads = 1;  // the results do not depend on the threads
   const paper_result b = run_paper(ob);
@@ -76,19 +64,19 @@ TEST(Paper, TheSameSeedGivesTheSameReportAndFiles) {
   for (const auto& f : a.files) {
     if (f.size() > 4 && f.substr(f.size() - 4) == ".png") continue;
     if (f == "report.md" || f == "table4.csv") {
-      EXPECT_EQ(without_timings(slurp(dir_a / f)), without_timings(slurp(dir_b / f))) << f;
+      EXPECT_EQ(without_timings(read_file(dir_a / f)), without_timings(read_file(dir_b / f))) << f;
     } else {
-      EXPECT_EQ(slurp(dir_a / f), slurp(dir_b / f)) << f;
+      EXPECT_EQ(read_file(dir_a / f), read_file(dir_b / f)) << f;
     }
   }
   // The timings really are confined to those lines.
-  EXPECT_NE(slurp(dir_a / "report.md").find("wall time in all"), std::string::npos);
+  EXPECT_NE(read_file(dir_a / "report.md").find("wall time in all"), std::string::npos);
   EXPECT_EQ(without_timings(paper_tables_text(a)), without_timings(paper_tables_text(b)));
-  EXPECT_EQ(slurp(dir_a / "report.md"), a.report);
+  EXPECT_EQ(read_file(dir_a / "report.md"), a.report);
 }
 
 TEST(Paper, WritesEveryFileAndTheReportLinksThem) {
-  const fs::path dir = scratch("files");
+  const fs::path dir = scratch_dir();
   const paper_result r = run_paper(options_for(2004, dir));
   for (const char* f :
        {"report.md", "table2.csv", "table3.csv", "table4.csv", "cumulative.csv", "qlearning.csv",
@@ -97,15 +85,16 @@ TEST(Paper, WritesEveryFileAndTheReportLinksThem) {
   if (detail::find_program("gnuplot")) {
     for (const char* f : {"cumulative.png", "qlearning.png", "identification.png"}) {
       EXPECT_TRUE(fs::exists(dir / f)) << f;
-      EXPECT_EQ(slurp(dir / f).substr(1, 3), "PNG") << f;
+      EXPECT_EQ(read_file(dir / f).substr(1, 3), "PNG") << f;
       EXPECT_NE(r.report.find(std::string("](") + f + ")"), std::string::npos) << f;
     }
     EXPECT_TRUE(r.warnings.empty());
   }
   for (const auto& e : fs::directory_iterator(dir))  // no temporary left behind
     EXPECT_NE(e.path().filename().string().front(), '.') << e.path();
-  EXPECT_EQ(slurp(dir / "table2.csv").substr(0, 16), "k,paper,optimal\n");
-  EXPECT_EQ(slurp(dir / "table3.csv").substr(0, 40), "item,G,S1,S2,S*,optimal,Q-learning\nstate");
+  EXPECT_EQ(read_file(dir / "table2.csv").substr(0, 16), "k,paper,optimal\n");
+  EXPECT_EQ(read_file(dir / "table3.csv").substr(0, 40),
+            "item,G,S1,S2,S*,optimal,Q-learning\nstate");
   // Table II: both rules start from the plant and end at μ*.
   ASSERT_FALSE(r.optimal_rule.iterations.empty());
   EXPECT_DOUBLE_EQ(r.paper_rule.iterations.front().mu_initial,
@@ -149,7 +138,7 @@ TEST(Paper, DifferentSeedsReachTheSameConclusions) {
 }
 
 TEST(Paper, WithoutGnuplotTheCsvsAreStillWritten) {
-  const fs::path dir = scratch("no-gnuplot");
+  const fs::path dir = scratch_dir();
   paper_options o = options_for(5, dir);
   o.gnuplot = "/nonexistent/gnuplot";
   o.identify_missions = 200;
@@ -167,7 +156,7 @@ TEST(Paper, WithoutGnuplotTheCsvsAreStillWritten) {
 
 TEST(Paper, BadInputsAreReported) {
   paper_options o = options_for(1);
-  o.robot_dir = robot / "missing";
+  o.robot_dir = robot_dir() / "missing";
   EXPECT_THROW(run_paper(o), parse_error);
   o = options_for(1);
   o.evaluate_missions = 0;
@@ -178,15 +167,15 @@ TEST(Paper, BadInputsAreReported) {
 }
 
 TEST(Paper, TheJsonOutputHasTheDocumentedKeys) {
-  const fs::path cli = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
+  const fs::path cli = musel_binary();
   if (!fs::exists(cli)) GTEST_SKIP() << "the musel tool is not built (MUSEL_BUILD_TOOLS=OFF)";
-  const fs::path dir = scratch("json");
-  const fs::path out = scratch("json.out");
+  const fs::path dir = scratch_dir("out");
+  const fs::path out = dir.parent_path() / "paper.json";
   const std::string cmd = cli.string() + " paper --json -q --no-figures --robot '" +
-                          robot.string() + "' --out '" + dir.string() + "' > '" + out.string() +
-                          "'";
+                          robot_dir().string() + "' --out '" + dir.string() + "' > '" +
+                          out.string() + "'";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
-  const auto j = nlohmann::json::parse(slurp(out));
+  const auto j = nlohmann::json::parse(read_file(out));
   EXPECT_EQ(j["plant"]["states"], 92);
   EXPECT_EQ(j["plant"]["events"], 21);
   EXPECT_TRUE(j["plant"]["transitions"].is_number_integer());
@@ -219,8 +208,8 @@ TEST(Paper, TheEnkiEngineAddsTheExperimentOnPhysicsAndReproduces) {
     o.threads = threads;
     return run_paper(o);
   };
-  const fs::path dir_a = scratch("enki-a");
-  const fs::path dir_b = scratch("enki-b");
+  const fs::path dir_a = scratch_dir("enki-a");
+  const fs::path dir_b = scratch_dir("enki-b");
   const paper_result a = small(dir_a, 2);
   const paper_result b = small(dir_b, 1);
   ASSERT_TRUE(a.enki);
@@ -231,7 +220,7 @@ TEST(Paper, TheEnkiEngineAddsTheExperimentOnPhysicsAndReproduces) {
         "enki-traces.txt", "enki-supervisors/s1.yaml", "enki-supervisors/s2.yaml",
         "enki-supervisors/s-star.json", "enki-supervisors/optimal.json"}) {
     ASSERT_TRUE(fs::exists(dir_a / f)) << f;
-    EXPECT_EQ(slurp(dir_a / f), slurp(dir_b / f)) << f;
+    EXPECT_EQ(read_file(dir_a / f), read_file(dir_b / f)) << f;
     EXPECT_NE(std::find(a.files.begin(), a.files.end(), f), a.files.end()) << f;
   }
   EXPECT_NE(a.report.find("## On physics: the Enki test bed"), std::string::npos);
@@ -243,7 +232,7 @@ TEST(Paper, TheEnkiEngineAddsTheExperimentOnPhysicsAndReproduces) {
   };
   EXPECT_EQ(physics(a), physics(b));
   if (detail::find_program("gnuplot")) {
-    EXPECT_EQ(slurp(dir_a / "enki-arena.png").substr(1, 3), "PNG");
+    EXPECT_EQ(read_file(dir_a / "enki-arena.png").substr(1, 3), "PNG");
     EXPECT_NE(a.report.find("](enki-arena.png)"), std::string::npos);
     EXPECT_NE(a.report.find("](enki-cumulative.png)"), std::string::npos);
   }

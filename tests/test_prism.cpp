@@ -17,13 +17,12 @@
 #include "musel/measure/measure.hpp"
 #include "musel/synth/synthesize.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
-
-automaton example(const std::string& name) {
-  return build_plant(read_model(std::string(MUSEL_SOURCE_DIR) + "/examples/" + name));
-}
 
 struct parsed {
   std::size_t states = 0, choices = 0, transitions = 0;
@@ -134,7 +133,7 @@ void expect_stochastic(const parsed& p) {
 }  // namespace
 
 TEST(Prism, ChainOfTheThreeStateMachine) {
-  automaton g = example("three-state-machine.yaml");
+  automaton g = example_plant("three-state-machine.yaml");
   prism_model m = to_prism_dtmc(g);
   EXPECT_FALSE(m.mdp);
   EXPECT_EQ(m.states, 4u);
@@ -152,7 +151,7 @@ TEST(Prism, ChainOfTheThreeStateMachine) {
 }
 
 TEST(Prism, LanguageFile) {
-  automaton g = example("three-state-machine.yaml");
+  automaton g = example_plant("three-state-machine.yaml");
   const std::string pm = to_prism_dtmc(g).language;
   EXPECT_NE(pm.find("dtmc\n"), std::string::npos);
   EXPECT_NE(pm.find("  s : [0..3] init 0;\n"), std::string::npos);
@@ -160,12 +159,12 @@ TEST(Prism, LanguageFile) {
   EXPECT_NE(pm.find("  [] s=3 -> 1:(s'=3);\n"), std::string::npos);
   EXPECT_NE(pm.find("  s=2 : -1;\n"), std::string::npos);
   EXPECT_NE(pm.find("label \"sink\" = s=3;"), std::string::npos);
-  const std::string nm = to_prism_mdp(example("counterexample.yaml")).language;
+  const std::string nm = to_prism_mdp(example_plant("counterexample.yaml")).language;
   EXPECT_NE(nm.find("mdp\n"), std::string::npos);
 }
 
 TEST(Prism, SplitRewardsRecombine) {
-  automaton g = example("three-state-machine.yaml");
+  automaton g = example_plant("three-state-machine.yaml");
   prism_model m = to_prism_dtmc(g);
   prism_model pos = m, neg = m;
   pos.srew = m.srew_positive;
@@ -176,7 +175,7 @@ TEST(Prism, SplitRewardsRecombine) {
 }
 
 TEST(Prism, ClosedLoopChainGivesItsMeasure) {
-  automaton g = example("counterexample.yaml");
+  automaton g = example_plant("counterexample.yaml");
   for (convention c : {convention::redistribute, convention::selfloop}) {
     synthesis_options o;
     o.rule = synthesis_rule::paper;
@@ -188,7 +187,7 @@ TEST(Prism, ClosedLoopChainGivesItsMeasure) {
 }
 
 TEST(Prism, DecisionProcessOfTheCounterexample) {
-  automaton g = example("counterexample.yaml");
+  automaton g = example_plant("counterexample.yaml");
   const state_id q0 = *g.find_state("q0");
   prism_mdp_options o;
   prism_model m = to_prism_mdp(g, o);
@@ -224,9 +223,8 @@ TEST(Prism, DecisionProcessMatchesSynthesisOnRandomPlants) {
 }
 
 TEST(Prism, WritesTheFiles) {
-  automaton g = example("three-state-machine.yaml");
-  auto dir = std::filesystem::path(MUSEL_BINARY_DIR) / "prism-test-output";
-  std::filesystem::create_directories(dir);
+  automaton g = example_plant("three-state-machine.yaml");
+  const auto dir = scratch_dir();
   auto written = write_prism(to_prism_dtmc(g), dir / "machine", true);
   ASSERT_EQ(written.size(), 6u);
   EXPECT_EQ(written[0].filename(), "machine.tra");

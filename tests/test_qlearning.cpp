@@ -15,7 +15,10 @@
 #include "musel/sim/evaluate.hpp"
 #include "musel/synth/synthesize.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
 
@@ -54,8 +57,6 @@ trap make_trap() {
   return t;
 }
 
-const std::string robot = std::string(MUSEL_SOURCE_DIR) + "/examples/robot/";
-
 struct robot_setup {
   simulator sim;
   identification id;
@@ -64,8 +65,8 @@ struct robot_setup {
 
 const robot_setup& robot_world() {
   static const robot_setup s = [] {
-    automaton plant = build_plant(read_model(robot + "plant.yaml"));
-    simulator sim(read_scenario(robot + "scenario.yaml"), plant);
+    automaton plant = robot_plant();
+    simulator sim(read_scenario(robot_file("scenario.yaml")), plant);
     identification id = identify_by_simulation(sim, 1200, 2005);
     const synthesis_result opt = synthesize(id.plant);
     const double mu = opt.mu[id.plant.initial()];
@@ -214,12 +215,7 @@ TEST(QLearning, AFreshLearnerIsTheNullSupervisorAndAFrozenOneDoesNotLearn) {
 TEST(QLearning, OptionsAndInputsAreChecked) {
   const trap t = make_trap();
   auto message = [&](qlearning_options o) {
-    try {
-      q_learner q(t.g, total_costs(t.g), o);
-    } catch (const model_error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
+    return message_of<model_error>([&] { q_learner q(t.g, total_costs(t.g), o); });
   };
   qlearning_options o;
   o.learning_rate_exponent = 0.5;

@@ -11,11 +11,12 @@
 #include "musel/io/model_file.hpp"
 #include "musel/supcon/supcon.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
-
-const std::string dir = std::string(MUSEL_SOURCE_DIR) + "/examples/robot/";
 
 // The component states of a composed state name "g1|g2|g3".
 std::vector<std::string> parts_of(const std::string& name) {
@@ -32,7 +33,7 @@ std::vector<std::string> parts_of(const std::string& name) {
 class RobotModels : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    m_ = new model(read_model(dir + "plant.yaml"));
+    m_ = new model(read_model(robot_file("plant.yaml")));
     plant_ = new automaton(build_plant(*m_));
   }
   static void TearDownTestSuite() {
@@ -160,7 +161,7 @@ std::vector<std::pair<std::vector<std::string>, std::string>> enabled_decisions(
 }
 
 TEST_F(RobotModels, SupervisorS1SizeAndRules) {
-  const supcon_result s1 = supcon(plant(), build_plant(read_model(dir + "spec-s1.yaml")));
+  const supcon_result s1 = supcon(plant(), example_plant("robot/spec-s1.yaml"));
   // The paper reports 109 states for S1.
   EXPECT_EQ(s1.supervisor.num_states(), 63u);
   EXPECT_EQ(s1.supervisor.num_transitions(), 130u);
@@ -181,7 +182,7 @@ TEST_F(RobotModels, SupervisorS1SizeAndRules) {
 }
 
 TEST_F(RobotModels, SupervisorS2SizeAndRules) {
-  const supcon_result s2 = supcon(plant(), build_plant(read_model(dir + "spec-s2.yaml")));
+  const supcon_result s2 = supcon(plant(), example_plant("robot/spec-s2.yaml"));
   // The paper reports 54 states for S2.
   EXPECT_EQ(s2.supervisor.num_states(), 28u);
   EXPECT_EQ(s2.supervisor.num_transitions(), 56u);
@@ -193,8 +194,8 @@ TEST_F(RobotModels, SupervisorS2SizeAndRules) {
 }
 
 TEST_F(RobotModels, S2IsMoreRestrictiveThanS1AndBothThanThePlant) {
-  const supcon_result s1 = supcon(plant(), build_plant(read_model(dir + "spec-s1.yaml")));
-  const supcon_result s2 = supcon(plant(), build_plant(read_model(dir + "spec-s2.yaml")));
+  const supcon_result s1 = supcon(plant(), example_plant("robot/spec-s1.yaml"));
+  const supcon_result s2 = supcon(plant(), example_plant("robot/spec-s2.yaml"));
   std::set<state_id> p1(s1.plant_state.begin(), s1.plant_state.end());
   std::set<state_id> p2(s2.plant_state.begin(), s2.plant_state.end());
   EXPECT_LT(p2.size(), p1.size());

@@ -16,18 +16,15 @@
 #include "musel/supcon/supcon.hpp"
 #include "musel/synth/synthesize.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
 
-const std::string dir = std::string(MUSEL_SOURCE_DIR) + "/examples/robot/";
-
-automaton robot_plant() {
-  return build_plant(read_model(dir + "plant.yaml"));
-}
-
 scenario robot_scenario() {
-  return read_scenario(dir + "scenario.yaml");
+  return read_scenario(robot_file("scenario.yaml"));
 }
 
 std::string expect_parse_error(const std::string& text) {
@@ -129,7 +126,7 @@ TEST(Simulator, CommonRandomNumbersGiveEveryPolicyTheSameWorld) {
   simulator sim(robot_scenario(), robot_plant());
   uniform_policy g;
   const automaton& plant = sim.plant();
-  const supcon_result s2 = supcon(plant, build_plant(read_model(dir + "spec-s2.yaml")));
+  const supcon_result s2 = supcon(plant, example_plant("robot/spec-s2.yaml"));
   automaton_policy s(sim.events(), s2.supervisor, "S2");
   const run_result a = sim.run(g, {.missions = 300, .seed = 9});
   const run_result b = sim.run(s, {.missions = 300, .seed = 9});
@@ -179,14 +176,8 @@ TEST(Simulator, ASupervisorThatEnablesNothingMakesTheRobotWait) {
 
 TEST(Simulator, UnmodelledEventsAreCountedNeverFatal) {
   // The plant without the gripper fault during a return trip: the robot still reports it.
-  model m = read_model(dir + "plant.yaml");
-  std::string text;
-  {
-    std::ifstream in(dir + "plant.yaml");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    text = ss.str();
-  }
+  model m = read_model(robot_file("plant.yaml"));
+  std::string text = read_file(robot_file("plant.yaml"));
   const std::string line = "      - [returning, gripper_fault, returning]\n";
   const std::size_t at = text.find(line);
   ASSERT_NE(at, std::string::npos);
@@ -235,8 +226,8 @@ evaluation paper_experiment(std::uint64_t seed) {
   const automaton plant = robot_plant();
   const simulator sim(robot_scenario(), plant);
   const identification id = identify_by_simulation(sim, 1200, seed + 1);
-  const supcon_result s1 = supcon(plant, build_plant(read_model(dir + "spec-s1.yaml")));
-  const supcon_result s2 = supcon(plant, build_plant(read_model(dir + "spec-s2.yaml")));
+  const supcon_result s1 = supcon(plant, example_plant("robot/spec-s1.yaml"));
+  const supcon_result s2 = supcon(plant, example_plant("robot/spec-s2.yaml"));
   synthesis_options paper;
   paper.rule = synthesis_rule::paper;
   const synthesis_result star = synthesize(id.plant, paper);

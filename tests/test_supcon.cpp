@@ -14,7 +14,10 @@
 #include "musel/io/model_file.hpp"
 #include "musel/supcon/supcon.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
 
@@ -254,9 +257,8 @@ TEST(Supcon, ShippedWonhamExamplesGiveThePublishedSizes) {
   for (const example& e : {example{"small-factory", "small-factory-spec", 9, 24, 12, 24},
                            example{"transfer-line", "transfer-line-spec", 8, 28, 28, 65}}) {
     SCOPED_TRACE(e.plant);
-    const std::string dir = std::string(MUSEL_SOURCE_DIR) + "/examples/wonham/";
-    automaton plant = build_plant(read_model(dir + e.plant + ".yaml"));
-    automaton spec = build_plant(read_model(dir + e.spec + ".yaml"));
+    automaton plant = example_plant(std::string("wonham/") + e.plant + ".yaml");
+    automaton spec = example_plant(std::string("wonham/") + e.spec + ".yaml");
     EXPECT_EQ(plant.num_states(), e.plant_states);
     EXPECT_EQ(plant.num_transitions(), e.plant_transitions);
     supcon_result s = supcon(plant, spec);

@@ -20,13 +20,12 @@
 #include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
-
-automaton counterexample() {
-  return build_plant(read_model(std::string(MUSEL_SOURCE_DIR) + "/examples/counterexample.yaml"));
-}
 
 synthesis_options with(synthesis_rule rule, convention c, bool single = false) {
   synthesis_options o;
@@ -153,7 +152,7 @@ TEST(Convention, Names) {
 }
 
 TEST(Counterexample, PaperRuleEndsAtMinus54Over55) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   synthesis_result r = synthesize(g, with(synthesis_rule::paper, convention::redistribute));
   const state_id q0 = *g.find_state("q0");
   ASSERT_TRUE(r.converged);
@@ -173,7 +172,7 @@ TEST(Counterexample, PaperRuleEndsAtMinus54Over55) {
 }
 
 TEST(Counterexample, OptimalEnablesEverything) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   synthesis_result r = synthesize(g, with(synthesis_rule::optimal, convention::redistribute));
   const state_id q0 = *g.find_state("q0");
   ASSERT_TRUE(r.converged);
@@ -187,7 +186,7 @@ TEST(Counterexample, OptimalEnablesEverything) {
 }
 
 TEST(Counterexample, SingleKeepsB) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   synthesis_result r =
       synthesize(g, with(synthesis_rule::optimal, convention::redistribute, /*single=*/true));
   const state_id q0 = *g.find_state("q0");
@@ -199,7 +198,7 @@ TEST(Counterexample, SingleKeepsB) {
 }
 
 TEST(Counterexample, SelfLoopConvention) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   const state_id q0 = *g.find_state("q0");
   synthesis_result paper = synthesize(g, with(synthesis_rule::paper, convention::selfloop));
   // Keeping a only: b's 0.4 waits at q0, μ0 = 0.1μ1 + 0.4μ3 + 0.4μ0 gives −6/7.
@@ -223,7 +222,7 @@ TEST(Counterexample, SelfLoopConvention) {
 }
 
 TEST(ClosedLoop, RedistributeKeepsTotalsAndRoundTrips) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   const state_id q0 = *g.find_state("q0");
   state_feedback keep_b = state_feedback_from_names(g, {{"q0", {"b"}}});
   closed_loop cl = apply(g, keep_b, convention::redistribute);
@@ -242,7 +241,7 @@ TEST(ClosedLoop, RedistributeKeepsTotalsAndRoundTrips) {
 }
 
 TEST(ClosedLoop, FeedbackMustKeepUncontrollableEvents) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   state_feedback f = permissive(g);
   f.enabled[g.find_transition(*g.find_state("q0"), *g.events().find("u"))] = false;
   EXPECT_THROW(apply(g, f, convention::redistribute), model_error);
@@ -256,7 +255,7 @@ TEST(ClosedLoop, FeedbackMustKeepUncontrollableEvents) {
 }
 
 TEST(ClosedLoop, PolicyJsonRoundTrip) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   state_feedback f =
       parse_state_feedback_json(g, R"({"rule": "paper", "enabled": {"q0": ["a"]}})", "p.json");
   EXPECT_EQ(enabled_names(g, f, *g.find_state("q0")), std::vector<std::string>{"a"});
@@ -271,13 +270,11 @@ TEST(ClosedLoop, PolicyJsonRoundTrip) {
 TEST(ClosedLoop, WrittenPolicyJsonReadsBackToTheSameFeedback) {
   // The robot's optimum, written as policy JSON (what the Enki test bed hands the DCM) and
   // read back; and the paper's rule on the counterexample, which disables b.
-  automaton robot =
-      build_plant(read_model(std::string(MUSEL_SOURCE_DIR) + "/examples/robot/plant.yaml"));
-  apply_costs(robot, read_costs_csv(std::string(MUSEL_SOURCE_DIR) + "/examples/robot/costs.csv"));
+  const automaton robot = costed_robot_plant();
   const synthesis_result opt = synthesize(robot);
   const std::string text = state_feedback_json(robot, opt.policy);
   EXPECT_EQ(parse_state_feedback_json(robot, text, "opt.json"), opt.policy);
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   synthesis_options paper;
   paper.rule = synthesis_rule::paper;
   const synthesis_result p = synthesize(g, paper);
@@ -286,7 +283,7 @@ TEST(ClosedLoop, WrittenPolicyJsonReadsBackToTheSameFeedback) {
 }
 
 TEST(ClosedLoop, SupervisorAutomatonProduct) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   // A one-state supervisor that never allows b: b in its alphabet, no b transition.
   automaton_builder b(g.events_ptr(), "no-b");
   state_id s = b.add_state("s");
@@ -326,7 +323,7 @@ TEST(ClosedLoop, SupervisorAutomatonProduct) {
 }
 
 TEST(ClosedLoop, OptimalDominatesPaper) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   auto paper = synthesize(g, with(synthesis_rule::paper, convention::redistribute));
   auto opt = synthesize(g, with(synthesis_rule::optimal, convention::redistribute));
   closed_loop a = apply(g, opt.policy, convention::redistribute);
@@ -359,7 +356,7 @@ TEST(Synthesis, NoControllableEventsGivesThePlant) {
 }
 
 TEST(Synthesis, IterationCapWarns) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   synthesis_options o = with(synthesis_rule::paper, convention::redistribute);
   o.max_iterations = 1;
   auto r = synthesize(g, o);
@@ -467,7 +464,7 @@ TEST(Synthesis, BruteForceOnRandomPlants) {
 }
 
 TEST(ClosedLoop, SelfLoopOfAClosedLoopReusesTheDisabledEvent) {
-  automaton g = counterexample();
+  automaton g = example_plant("counterexample.yaml");
   const state_id q0 = *g.find_state("q0");
   closed_loop once = apply(g, state_feedback_from_names(g, {{"q0", {"a"}}}), convention::selfloop);
   // Disabling a as well adds its 0.1 to the existing "(disabled)" self-loop.
@@ -484,16 +481,14 @@ TEST(ClosedLoop, SelfLoopOfAClosedLoopReusesTheDisabledEvent) {
 }
 
 TEST(ClosedLoop, ReadSupervisorTellsPolicyFromModel) {
-  automaton g = counterexample();
-  auto dir = std::filesystem::path(MUSEL_BINARY_DIR) / "synth-test-output";
-  std::filesystem::create_directories(dir);
+  automaton g = example_plant("counterexample.yaml");
+  const auto dir = scratch_dir();
   write_file_atomically(dir / "policy.json", R"({"rule": "paper", "enabled": {"q0": ["a"]}})");
   supervisor p = read_supervisor(g, dir / "policy.json");
   ASSERT_TRUE(std::holds_alternative<state_feedback>(p));
   EXPECT_NEAR(measure(apply(g, p, convention::redistribute).loop).mu[0], -54.0 / 55, 1e-12);
   // A model file (here the plant itself) is an automaton supervisor: it disables nothing.
-  supervisor m =
-      read_supervisor(g, std::string(MUSEL_SOURCE_DIR) + "/examples/counterexample.yaml");
+  supervisor m = read_supervisor(g, example_file("counterexample.yaml"));
   ASSERT_TRUE(std::holds_alternative<automaton>(m));
   closed_loop cl = apply(g, m, convention::redistribute);
   EXPECT_TRUE(cl.disabled.empty());

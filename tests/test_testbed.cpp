@@ -14,26 +14,12 @@
 #include "musel/supcon/supcon.hpp"
 #include "musel/testbed/testbed.hpp"
 
+#include "support/models.hpp"
+
 namespace musel {
 namespace {
 
-const std::string dir = std::string(MUSEL_SOURCE_DIR) + "/examples/robot/";
-
-const arena_scenario& arena() {
-  static const arena_scenario s = read_arena_scenario(dir + "arena.yaml");
-  return s;
-}
-
-const automaton& plant() {
-  static const automaton p = build_plant(read_model(dir + "plant.yaml"));
-  return p;
-}
-
-automaton costed_plant() {
-  automaton g = plant();
-  apply_costs(g, read_costs_csv(dir + "costs.csv"));
-  return g;
-}
+using namespace fixtures;
 
 std::vector<std::vector<std::string>> events_of(const fleet_run& r) {
   std::vector<std::vector<std::string>> out;
@@ -48,19 +34,20 @@ fleet_run run_against(dcm_server& server, std::size_t missions, std::uint64_t se
   o.missions = missions;
   o.seed = seed;
   o.robots = robots;
-  return run_fleet(arena(), o);
+  return run_fleet(robot_arena(), o);
 }
 
 TEST(Testbed, MissionsOverTcpEqualMissionsInProcess) {
   // The same sessions behind a socket and behind a function call: identical missions, event
   // for event, under the costs' sampled decisions.
-  dcm_server server(dcm_server_config{.plant = costed_plant(), .decide = decide_mode::sample});
+  dcm_server server(
+      dcm_server_config{.plant = costed_robot_plant(), .decide = decide_mode::sample});
   server.start();
   const fleet_run tcp = run_against(server, 12, 31, 1);
   server.stop();
 
-  dcm local(dcm_server_config{.plant = costed_plant(), .decide = decide_mode::sample});
-  const arena_runner runner(arena());
+  dcm local(dcm_server_config{.plant = costed_robot_plant(), .decide = decide_mode::sample});
+  const arena_runner runner(robot_arena());
   ASSERT_EQ(tcp.missions.size(), 12u);
   for (std::size_t i = 0; i < 12; ++i) {
     session_link link(local);
@@ -77,7 +64,8 @@ TEST(Testbed, MissionsOverTcpEqualMissionsInProcess) {
 }
 
 TEST(Testbed, TwoRobotsAtOnceGiveTheSameMissionsAsOne) {
-  dcm_server server(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+  dcm_server server(
+      dcm_server_config{.plant = cached_robot_plant(), .decide = decide_mode::uniform});
   server.start();
   const fleet_run one = run_against(server, 16, 5, 1);
   const fleet_run two = run_against(server, 16, 5, 2);
@@ -90,12 +78,13 @@ TEST(Testbed, TwoRobotsAtOnceGiveTheSameMissionsAsOne) {
 }
 
 TEST(Testbed, OpenPlantMissionsAreTracesThePlantAccepts) {
-  dcm_server server(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+  dcm_server server(
+      dcm_server_config{.plant = cached_robot_plant(), .decide = decide_mode::uniform});
   server.start();
   const fleet_run r = run_against(server, 30, 11, 2);
   server.stop();
   const mission_statistics s =
-      summarize_missions(plant(), arena().events, fleet_named_missions(r), "G");
+      summarize_missions(cached_robot_plant(), robot_arena().events, fleet_named_missions(r), "G");
   EXPECT_EQ(s.missions, 30u);
   EXPECT_EQ(s.unmodelled, 0u);
   EXPECT_EQ(s.returned + s.robots_lost + s.timeouts, 30u);
@@ -108,7 +97,8 @@ TEST(Testbed, OpenPlantMissionsAreTracesThePlantAccepts) {
 TEST(Testbed, AServerThatIsNotThereIsDcmUnavailable) {
   std::uint16_t port = 0;
   {
-    dcm_server server(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+    dcm_server server(
+        dcm_server_config{.plant = cached_robot_plant(), .decide = decide_mode::uniform});
     server.start();
     port = server.port();
     server.stop();
@@ -116,28 +106,29 @@ TEST(Testbed, AServerThatIsNotThereIsDcmUnavailable) {
   fleet_options o;
   o.port = port;
   o.missions = 2;
-  EXPECT_THROW(run_fleet(arena(), o), dcm_unavailable);
+  EXPECT_THROW(run_fleet(robot_arena(), o), dcm_unavailable);
 }
 
 TEST(Testbed, ARobotBetweenEventsNoticesTheDcmGoingAwayWithinASecond) {
   // The server stops while the robot drives between events: it learns of it by probing the
   // connection, not at its next event; the motors stop and the events so far are kept.
-  dcm_server server(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
+  dcm_server server(
+      dcm_server_config{.plant = cached_robot_plant(), .decide = decide_mode::uniform});
   server.start();
   tcp_link link("127.0.0.1", server.port());
-  const arena_runner runner(arena());
+  const arena_runner runner(robot_arena());
   std::size_t stopped_at = 0;
   arena_run_options o;
   o.on_step = [&](const arena_frame& f) {
     if (stopped_at == 0 && f.time >= 3.0) {
-      stopped_at = static_cast<std::size_t>(std::lround(f.time * arena().control_rate));
+      stopped_at = static_cast<std::size_t>(std::lround(f.time * robot_arena().control_rate));
       server.stop();
     }
   };
   const arena_mission m = runner.run_mission(link, 0, 4, o);
   ASSERT_GT(stopped_at, 0u);
   EXPECT_TRUE(m.dcm_lost);
-  EXPECT_LE(m.control_steps, stopped_at + static_cast<std::size_t>(arena().control_rate) + 1);
+  EXPECT_LE(m.control_steps, stopped_at + static_cast<std::size_t>(robot_arena().control_rate) + 1);
   ASSERT_FALSE(m.events.empty());
   EXPECT_EQ(m.events.front(), "start_mission");
   EXPECT_FALSE(link.probe());
@@ -170,8 +161,8 @@ class dying_link final : public dcm_link {
 };
 
 TEST(Testbed, TheRobotReconnectsAfterALostDcmAndGoesOnWithTheNextMission) {
-  dcm d(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
-  const arena_runner runner(arena());
+  dcm d(dcm_server_config{.plant = cached_robot_plant(), .decide = decide_mode::uniform});
+  const arena_runner runner(robot_arena());
   // First session dies after 5 requests, the next connection fails, the third works.
   std::size_t connections = 0;
   auto connect = [&]() -> std::unique_ptr<dcm_link> {
@@ -210,8 +201,8 @@ TEST(Testbed, TheRobotReconnectsAfterALostDcmAndGoesOnWithTheNextMission) {
 }
 
 TEST(Testbed, WithoutReconnectTheRobotStopsAtTheFirstLoss) {
-  dcm d(dcm_server_config{.plant = plant(), .decide = decide_mode::uniform});
-  const arena_runner runner(arena());
+  dcm d(dcm_server_config{.plant = cached_robot_plant(), .decide = decide_mode::uniform});
+  const arena_runner runner(robot_arena());
   robot_options o;
   o.missions = 3;
   const robot_run r = run_robot(
@@ -225,11 +216,9 @@ TEST(Testbed, WithoutReconnectTheRobotStopsAtTheFirstLoss) {
 TEST(Testbed, TheExperimentOnPhysicsInMiniature) {
   // The paper's experiment with few missions: the shape of the result, the supervisors
   // plugged into the running DCM, μ of the optimum on top, every mission summarised.
-  const automaton s1 = supcon(plant(), build_plant(read_model(dir + "spec-s1.yaml"))).supervisor;
-  const automaton s2 = supcon(plant(), build_plant(read_model(dir + "spec-s2.yaml"))).supervisor;
-  const std::filesystem::path out =
-      std::filesystem::path(MUSEL_BINARY_DIR) / "testbed-miniature-supervisors";
-  std::filesystem::remove_all(out);
+  const automaton s1 = supcon(cached_robot_plant(), example_plant("robot/spec-s1.yaml")).supervisor;
+  const automaton s2 = supcon(cached_robot_plant(), example_plant("robot/spec-s2.yaml")).supervisor;
+  const std::filesystem::path out = scratch_dir("supervisors");
   testbed_options o;
   o.identify_missions = 80;
   o.evaluate_missions = 12;
@@ -240,7 +229,7 @@ TEST(Testbed, TheExperimentOnPhysicsInMiniature) {
   o.on_progress = [&](const testbed_progress& p) {
     if (p.total == 0) stages.push_back(p.stage);
   };
-  const testbed_result r = run_testbed(arena(), plant(), s1, s2, o);
+  const testbed_result r = run_testbed(robot_arena(), cached_robot_plant(), s1, s2, o);
   ASSERT_EQ(r.ev.rows.size(), 5u);
   const std::vector<std::string> names = {"G", "S1", "S2", "S*", "optimal"};
   for (std::size_t i = 0; i < 5; ++i) {
@@ -257,7 +246,7 @@ TEST(Testbed, TheExperimentOnPhysicsInMiniature) {
   ASSERT_EQ(r.supervisor_files.size(), 4u);
   for (const std::string& f : r.supervisor_files) EXPECT_TRUE(std::filesystem::exists(f)) << f;
   // What was handed to the DCM reads back as the synthesised feedback.
-  EXPECT_EQ(std::get<state_feedback>(read_supervisor(plant(), out / "optimal.json")),
+  EXPECT_EQ(std::get<state_feedback>(read_supervisor(cached_robot_plant(), out / "optimal.json")),
             r.optimal_rule.policy);
   EXPECT_EQ(stages.front(), "enki identification: 80 open-plant missions");
   // S1 and S2 enable what their specifications allow: decisions the open plant never refuses.
