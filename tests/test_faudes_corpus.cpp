@@ -19,7 +19,10 @@
 #include "musel/io/gen.hpp"
 #include "musel/supcon/supcon.hpp"
 
+#include "support/fixtures.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 using nlohmann::json;
 namespace fs = std::filesystem;
 
@@ -66,11 +69,9 @@ const json& find_case(const std::string& name) {
   throw std::runtime_error("no case " + name);
 }
 
+// "syn_5_planta.gen" gives Syn5PlantaGen.
 std::string test_name(const testing::TestParamInfo<std::string>& info) {
-  std::string s = info.param;
-  for (char& c : s)
-    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
-  return s;
+  return param_name(info.param);
 }
 
 automaton read(const std::string& file) {

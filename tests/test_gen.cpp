@@ -875,8 +875,8 @@ const hostile_case hostile_cases[] = {
 
 INSTANTIATE_TEST_SUITE_P(Gen, GenHostile, testing::ValuesIn(hostile_cases),
                          [](const testing::TestParamInfo<hostile_case>& i) {
-                           std::string n = i.param.file;
-                           return n.substr(0, n.find('.'));
+                           const std::string n = i.param.file;
+                           return param_name(n.substr(0, n.find('.')));
                          });
 
 TEST(GenHostile, IndexBoundaryNames) {

@@ -196,11 +196,11 @@ TEST_P(EverySolver, LargeRingWithParallelEventsAndLoops) {
 
 INSTANTIATE_TEST_SUITE_P(
     Measure, EverySolver,
-    ::testing::Values(solver_case{solver_method::automatic, 20000, "automatic"},
-                      solver_case{solver_method::automatic, 0, "automatic_iterative"},
-                      solver_case{solver_method::direct, 20000, "direct"},
-                      solver_case{solver_method::gauss_seidel, 20000, "gauss_seidel"},
-                      solver_case{solver_method::bicgstab, 20000, "bicgstab"}),
+    ::testing::Values(solver_case{solver_method::automatic, 20000, "Automatic"},
+                      solver_case{solver_method::automatic, 0, "AutomaticIterative"},
+                      solver_case{solver_method::direct, 20000, "Direct"},
+                      solver_case{solver_method::gauss_seidel, 20000, "GaussSeidel"},
+                      solver_case{solver_method::bicgstab, 20000, "Bicgstab"}),
     [](const auto& info) { return info.param.label; });
 
 TEST(Measure, AutomaticPicksDirectThenIterative) {

@@ -1,16 +1,18 @@
 // Helpers shared by the tests: paths into the source and build trees, reading files, scratch
-// folders, the musel binary and error messages. They use only the standard library and
-// GoogleTest; musel's own types are in support/models.hpp.
+// folders, the musel binary, error messages and parameter names. They use only the standard
+// library and GoogleTest; musel's own types are in support/models.hpp.
 // tests/CMakeLists.txt defines MUSEL_SOURCE_DIR, MUSEL_BINARY_DIR and MUSEL_SHARED_DIR.
 #pragma once
 
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 
 namespace musel::fixtures {
@@ -82,6 +84,24 @@ std::string message_of(F&& f) {
     return e.what();
   }
   return "(no error)";
+}
+
+// A name for a parameterised test made from free text (a file name, a label): its runs of
+// letters and digits, each with a capital first letter, joined ("huge_index.gen" gives
+// "HugeIndexGen"), because GoogleTest names have no underscores.
+inline std::string param_name(std::string_view text) {
+  std::string name;
+  bool start = true;
+  for (const char c : text) {
+    const unsigned char u = static_cast<unsigned char>(c);
+    if (!std::isalnum(u)) {
+      start = true;
+      continue;
+    }
+    name += start ? static_cast<char>(std::toupper(u)) : c;
+    start = false;
+  }
+  return name;
 }
 
 }  // namespace musel::fixtures
