@@ -724,9 +724,16 @@ TEST(DcmTcp, AnUnreachableOrSilentServerThrowsDcmUnavailable) {
   ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
   tcp_link_options o;
   o.connect_timeout = std::chrono::milliseconds(200);
-  const auto t0 = std::chrono::steady_clock::now();
-  EXPECT_THROW(tcp_link("127.0.0.1", ntohs(addr.sin_port), o), dcm_unavailable);
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  // What ends the wait is the connect timeout of these options (not the default of 5 s, nor
+  // the greeting of some server): the error says so.
+  const std::uint16_t silent = ntohs(addr.sin_port);
+  try {
+    const tcp_link link("127.0.0.1", silent, o);
+    ADD_FAILURE() << "a listener that never greets gave a link";
+  } catch (const dcm_unavailable& e) {
+    EXPECT_EQ(std::string(e.what()),
+              fmt::format("DCM at 127.0.0.1:{}: no answer within 200 ms (reading)", silent));
+  }
   ::close(fd);
   // A server that stops under a connected robot.
   auto srv = std::make_unique<dcm_server>(config(decide_mode::uniform, {}, {}, false),
@@ -761,26 +768,57 @@ TEST(DcmTcp, AClientThatNeverReadsIsThrottledAndLosesNoReply) {
   ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
   const int n = 20000;
   std::atomic<int> sent{0};
+  std::atomic<bool> stalled{false};  // a send found the connection full
+  std::atomic<bool> finished{false};
   // 1 KiB a request (unknown members are ignored) and a stats reply each: 20 MiB each way,
   // more than the kernel's socket buffers hold, so the sender must stall while the server
-  // holds back.
+  // holds back. Sends do not block: a full connection is seen (EAGAIN), then waited out.
   const std::string pad(1000, 'x');
   std::thread flood([&] {
     std::string line;
     for (int i = 0; i < n; ++i) {
       line = fmt::format("{{\"type\":\"stats\",\"id\":{},\"pad\":\"{}\"}}\n", i, pad);
-      if (::send(fd, line.data(), line.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(line.size()))
-        return;
+      std::size_t done = 0;
+      while (done < line.size()) {
+        const ssize_t k =
+            ::send(fd, line.data() + done, line.size() - done, MSG_NOSIGNAL | MSG_DONTWAIT);
+        if (k > 0) {
+          done += static_cast<std::size_t>(k);
+        } else if (k < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+          stalled = true;
+          pollfd p{fd, POLLOUT, 0};
+          if (::poll(&p, 1, 10000) <= 0) break;  // no room for 10 s: give up
+        } else if (!(k < 0 && errno == EINTR)) {
+          break;
+        }
+      }
+      if (done < line.size()) break;
       ++sent;
     }
+    finished = true;
   });
-  // The flood stalls against the server's bound and the kernel's buffers...
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  EXPECT_LT(sent.load(), n);
-  // ...while another robot is served.
+  // However a test below ends, the flood ends too: a shut socket fails its sends and polls.
+  struct stop_flood {
+    std::thread& t;
+    int fd;
+    ~stop_flood() {
+      if (!t.joinable()) return;
+      ::shutdown(fd, SHUT_RDWR);
+      t.join();
+    }
+  } stop{flood, fd};
+  // The flood stalls against the server's bound and the kernel's buffers (a bounded wait for
+  // that state; the ctest timeout bounds the test as a whole)...
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (!stalled && !finished && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_TRUE(stalled.load()) << "the connection never filled up: " << sent.load() << " of " << n
+                              << " requests sent";
+  // ...and stays stalled while another robot is served.
   tcp_link other("127.0.0.1", srv.port(), quick());
   EXPECT_TRUE(other.reset(3).ok);
   EXPECT_TRUE(other.report("start_mission").ok);
+  EXPECT_LT(sent.load(), n);
   // Reading drains it: the greeting, then one reply per request, in order.
   std::string buffer;
   int replies = -1;  // the greeting comes first
