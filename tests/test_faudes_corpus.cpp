@@ -28,7 +28,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const fs::path corpus = fs::path(MUSEL_SHARED_DIR) / "corpus" / "faudes";
+const fs::path corpus = shared_dir() / "corpus" / "faudes";
 
 const json& expected() {
   static const json j = [] {
@@ -40,8 +40,11 @@ const json& expected() {
 }
 
 // Without the corpus (a checkout without ../shared) the parameterised tests have no
-// parameters and FaudesCorpus.IsThere fails, naming where it looked: a test failure rather
-// than a crash of test discovery, which would fail the build.
+// parameters (GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST below) and the FaudesCorpus tests
+// skip, naming where they looked, or fail where CI or MUSEL_REQUIRE_SHARED is set
+// (shared_dir_or_skip). The parameters are listed when test discovery runs the binary, so
+// listing them never throws: a corpus that cannot be read gives no parameters, and
+// FaudesCorpus.IsThere and EveryFileHasExpectedFigures fail on it.
 bool corpus_present() {
   std::error_code ec;
   return fs::is_directory(corpus / "gen", ec) && fs::exists(corpus / "expected.json", ec);
@@ -50,8 +53,9 @@ bool corpus_present() {
 std::vector<std::string> gen_files() {
   std::vector<std::string> names;
   if (!corpus_present()) return names;
-  for (const auto& entry : fs::directory_iterator(corpus / "gen"))
-    if (entry.path().extension() == ".gen") names.push_back(entry.path().filename().string());
+  std::error_code ec;
+  for (fs::directory_iterator it(corpus / "gen", ec), end; !ec && it != end; it.increment(ec))
+    if (it->path().extension() == ".gen") names.push_back(it->path().filename().string());
   std::sort(names.begin(), names.end());
   return names;
 }
@@ -59,9 +63,20 @@ std::vector<std::string> gen_files() {
 std::vector<std::string> case_names() {
   std::vector<std::string> names;
   if (!corpus_present()) return names;
-  for (const auto& c : expected()["cases"]) names.push_back(c["name"]);
+  try {
+    for (const auto& c : expected().at("cases")) names.push_back(c.at("name"));
+  } catch (const std::exception&) {
+    return {};
+  }
   return names;
 }
+
+// The tests of the corpus need shared/corpus/faudes: without it they skip (or fail, under CI).
+template <class Base>
+class corpus_test : public Base {
+ protected:
+  void SetUp() override { shared_dir_or_skip("corpus/faudes"); }
+};
 
 const json& find_case(const std::string& name) {
   for (const auto& c : expected()["cases"])
@@ -155,14 +170,18 @@ structure structure_of(const automaton& g) {
 // ---------------------------------------------------------------------------------------
 // Files
 
-class FaudesFile : public testing::TestWithParam<std::string> {};
+class FaudesCorpus : public corpus_test<testing::Test> {};
+class FaudesFile : public corpus_test<testing::TestWithParam<std::string>> {};
 
-TEST(FaudesCorpus, IsThere) {
-  EXPECT_TRUE(corpus_present()) << "the libFAUDES corpus is not at " << corpus
-                                << " (configure with -DMUSEL_SHARED_DIR=<the shared/ folder>)";
+TEST_F(FaudesCorpus, IsThere) {
+  EXPECT_TRUE(fs::is_directory(corpus / "gen")) << corpus << " has no gen/ folder";
+  EXPECT_TRUE(fs::exists(corpus / "expected.json")) << corpus << " has no expected.json";
+  EXPECT_FALSE(gen_files().empty()) << "no .gen files in " << corpus / "gen";
+  EXPECT_FALSE(case_names().empty()) << (corpus / "expected.json") << " lists no cases "
+                                     << "(or cannot be read)";
 }
 
-TEST(FaudesCorpus, EveryFileHasExpectedFigures) {
+TEST_F(FaudesCorpus, EveryFileHasExpectedFigures) {
   const auto files = gen_files();
   ASSERT_EQ(files.size(), 40u);
   for (const auto& f : files) EXPECT_TRUE(expected()["files"].contains(f)) << f;
@@ -309,7 +328,7 @@ bool parses(const json& files) {
   return true;
 }
 
-class FaudesCase : public testing::TestWithParam<std::string> {};
+class FaudesCase : public corpus_test<testing::TestWithParam<std::string>> {};
 
 TEST_P(FaudesCase, MatchesLibfaudes) {
   const json& c = find_case(GetParam());

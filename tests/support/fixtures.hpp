@@ -1,12 +1,13 @@
 // Helpers shared by the tests: paths into the source and build trees, reading files, scratch
-// folders, the musel binary, error messages and parameter names. They use only the standard
-// library and GoogleTest; musel's own types are in support/models.hpp.
+// folders, the musel binary, error messages, parameter names and the shared/ folder. They use
+// only the standard library and GoogleTest; musel's own types are in support/models.hpp.
 // tests/CMakeLists.txt defines MUSEL_SOURCE_DIR, MUSEL_BINARY_DIR and MUSEL_SHARED_DIR.
 #pragma once
 
 #include <gtest/gtest.h>
 
 #include <cctype>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -102,6 +103,46 @@ inline std::string param_name(std::string_view text) {
     start = false;
   }
   return name;
+}
+
+// The shared/ folder beside the checkout (MUSEL_SHARED_DIR), whether or not it is there.
+inline std::filesystem::path shared_dir() {
+  return MUSEL_SHARED_DIR;
+}
+
+// The environment variables that make a missing shared/ folder a failure rather than a skip:
+// those of CI and MUSEL_REQUIRE_SHARED that are set to a non-empty value ("" when neither is).
+inline std::string shared_required_by() {
+  std::string by;
+  for (const char* var : {"CI", "MUSEL_REQUIRE_SHARED"}) {
+    const char* value = std::getenv(var);
+    if (value == nullptr || *value == '\0') continue;
+    by += (by.empty() ? "" : " and ") + std::string(var) + "=" + value;
+  }
+  return by;
+}
+
+// shared/<relative> (shared/ itself when relative is empty) when it is a folder. When it is
+// not, the running test is skipped, or fails where CI or MUSEL_REQUIRE_SHARED is set, and the
+// path returned is empty. GoogleTest's skip and failure only end the function that raises
+// them: call this from a fixture's SetUp() (GoogleTest then does not run the test body), or
+// in a test body as `if (shared_dir_or_skip("corpus").empty()) return;`.
+inline std::filesystem::path shared_dir_or_skip(const std::string& relative = {}) {
+  const std::filesystem::path dir = relative.empty() ? shared_dir() : shared_dir() / relative;
+  std::error_code ec;
+  if (std::filesystem::is_directory(dir, ec)) return dir;
+  // GTEST_FAIL and GTEST_SKIP return from the function they are in: here, this lambda.
+  [&] {
+    const std::string by = shared_required_by();
+    if (!by.empty()) {
+      GTEST_FAIL() << "no shared/ corpus at " << dir.string() << ", and " << by
+                   << " requires it (configure with -DMUSEL_SHARED_DIR=<the shared/ folder>)";
+    }
+    GTEST_SKIP() << "no shared/ corpus at " << dir.string()
+                 << " (configure with -DMUSEL_SHARED_DIR=<the shared/ folder>); set CI or "
+                    "MUSEL_REQUIRE_SHARED to make this a failure";
+  }();
+  return {};
 }
 
 }  // namespace musel::fixtures
