@@ -36,22 +36,17 @@
 #include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 namespace fs = std::filesystem;
 
 namespace {
 
-const std::string dir = std::string(MUSEL_SOURCE_DIR) + "/examples/robot/";
-
-automaton robot_plant(bool costs = true) {
-  automaton g = build_plant(read_model(dir + "plant.yaml"));
-  if (costs) apply_costs(g, read_costs_csv(dir + "costs.csv"));
-  return g;
-}
-
 // S1 of the paper: supcon of the plant and the three written rules.
 automaton s1_supervisor(const automaton& plant) {
-  automaton s = supcon(plant, build_plant(read_model(dir + "spec-s1.yaml"))).supervisor;
+  automaton s = supcon(plant, example_plant("robot/spec-s1.yaml")).supervisor;
   s.set_name("S1");
   return s;
 }
@@ -59,22 +54,11 @@ automaton s1_supervisor(const automaton& plant) {
 dcm_server_config config(decide_mode mode, std::optional<supervisor> s = {}, std::string name = {},
                          bool costs = true) {
   dcm_server_config c;
-  c.plant = robot_plant(costs);
+  c.plant = costs ? costed_robot_plant() : robot_plant();
   c.initial_supervisor = std::move(s);
   c.supervisor_name = std::move(name);
   c.decide = mode;
   return c;
-}
-
-fs::path scratch(const std::string& name) {
-  fs::path p = fs::path(MUSEL_BINARY_DIR) / "test-scratch" / "dcm";
-  fs::create_directories(p);
-  return p / name;
-}
-
-double cost_of(const automaton& g, const std::string& state, const std::string& event) {
-  const state_id s = *g.find_state(state);
-  return g.costs()[g.find_transition(s, *g.events().find(event))];
 }
 
 // Drives a session to enemy_found with the battery at medium: start, a battery alert while
@@ -97,7 +81,7 @@ std::vector<std::string> names(const dcm& d, std::span<const event_id> ids) {
 // --------------------------------------------------------------------------------------------
 // Session logic
 
-TEST(dcm_session, a_mission_start_and_an_enemy_give_a_fight_or_avoid_decision) {
+TEST(DcmSession, AMissionStartAndAnEnemyGiveAFightOrAvoidDecision) {
   dcm d(config(decide_mode::sample));
   session_link link(d);
   dcm_reply r = link.reset(1);
@@ -124,7 +108,7 @@ TEST(dcm_session, a_mission_start_and_an_enemy_give_a_fight_or_avoid_decision) {
   EXPECT_TRUE(r.state_name == "fighting|full|ok" || r.state_name == "searching|full|ok");
 }
 
-TEST(dcm_session, sample_mode_draws_commands_in_proportion_to_their_costs) {
+TEST(DcmSession, SampleModeDrawsCommandsInProportionToTheirCosts) {
   dcm d(config(decide_mode::sample));
   dcm_session s(d);
   const double fight = cost_of(d.plant(), "enemy_found|full|ok", "fight_enemy");
@@ -162,7 +146,7 @@ TEST(dcm_session, sample_mode_draws_commands_in_proportion_to_their_costs) {
   }
 }
 
-TEST(dcm_session, uniform_mode_spends_one_draw_per_reply_like_uniform_choice) {
+TEST(DcmSession, UniformModeSpendsOneDrawPerReplyLikeUniformChoice) {
   dcm d(config(decide_mode::uniform, {}, {}, /*costs=*/false));
   dcm_session s(d);
   int fights = 0;
@@ -235,16 +219,16 @@ void check_best_mode(const std::optional<supervisor>& sup, convention conv) {
   EXPECT_EQ(ties, 0u);  // otherwise the tie rule would need its own check
 }
 
-TEST(dcm_session, best_mode_picks_the_successor_of_largest_closed_loop_mu) {
-  const automaton plant = robot_plant();
+TEST(DcmSession, BestModePicksTheSuccessorOfLargestClosedLoopMu) {
+  const automaton plant = costed_robot_plant();
   check_best_mode(std::nullopt, convention::redistribute);
   check_best_mode(supervisor{synthesize(plant).policy}, convention::redistribute);
   check_best_mode(supervisor{s1_supervisor(plant)}, convention::redistribute);
   check_best_mode(supervisor{s1_supervisor(plant)}, convention::selfloop);
 }
 
-TEST(dcm_session, an_automaton_supervisor_runs_beside_the_plant_and_disables_commands) {
-  const automaton plant = robot_plant();
+TEST(DcmSession, AnAutomatonSupervisorRunsBesideThePlantAndDisablesCommands) {
+  const automaton plant = costed_robot_plant();
   const automaton s1 = s1_supervisor(plant);
   dcm d(config(decide_mode::sample, supervisor{s1}, "S1"));
   dcm_session s(d);
@@ -283,7 +267,7 @@ TEST(dcm_session, an_automaton_supervisor_runs_beside_the_plant_and_disables_com
   EXPECT_EQ(t.report("avoid_enemy").error, dcm_error::none);
 }
 
-TEST(dcm_session, refused_events_name_what_is_wrong_and_change_nothing) {
+TEST(DcmSession, RefusedEventsNameWhatIsWrongAndChangeNothing) {
   dcm d(config(decide_mode::sample));
   dcm_session s(d);
   s.reset(9);
@@ -320,7 +304,7 @@ TEST(dcm_session, refused_events_name_what_is_wrong_and_change_nothing) {
   EXPECT_EQ(clean.stats().counts.errors, 0u);
 }
 
-TEST(dcm_session, modes_that_need_costs_refuse_a_plant_without_them) {
+TEST(DcmSession, ModesThatNeedCostsRefuseAPlantWithoutThem) {
   for (decide_mode m : {decide_mode::sample, decide_mode::best}) {
     try {
       dcm d(config(m, {}, {}, /*costs=*/false));
@@ -332,17 +316,18 @@ TEST(dcm_session, modes_that_need_costs_refuse_a_plant_without_them) {
   }
   EXPECT_NO_THROW(dcm{config(decide_mode::uniform, {}, {}, false)});
   // An automaton supervisor is checked against the plant even without costs.
-  EXPECT_NO_THROW(
-      (dcm{config(decide_mode::uniform, supervisor{s1_supervisor(robot_plant())}, "S1", false)}));
+  EXPECT_NO_THROW((dcm{
+      config(decide_mode::uniform, supervisor{s1_supervisor(costed_robot_plant())}, "S1", false)}));
   EXPECT_EQ(parse_decide_mode("best"), decide_mode::best);
   EXPECT_THROW(parse_decide_mode("bets"), model_error);
 }
 
-TEST(dcm_session, a_new_supervisor_takes_over_at_each_sessions_next_reset) {
-  const automaton plant = robot_plant();
-  const fs::path s1_file = scratch("S1.yaml");
+TEST(DcmSession, ANewSupervisorTakesOverAtEachSessionsNextReset) {
+  const automaton plant = costed_robot_plant();
+  const fs::path scratch = scratch_dir();
+  const fs::path s1_file = scratch / "S1.yaml";
   write_file_atomically(s1_file, to_yaml(s1_supervisor(plant)));
-  const fs::path bad_file = scratch("bad.json");
+  const fs::path bad_file = scratch / "bad.json";
   write_file_atomically(bad_file, R"({"enabled": {"no_such_state": ["fight_enemy"]}})");
 
   dcm d(config(decide_mode::sample));
@@ -362,14 +347,14 @@ TEST(dcm_session, a_new_supervisor_takes_over_at_each_sessions_next_reset) {
   EXPECT_EQ(names(d, s.enabled()), std::vector<std::string>{"avoid_enemy"});
   // A bad file leaves the current supervisor in place.
   EXPECT_THROW(d.load_supervisor(bad_file), model_error);
-  EXPECT_THROW(d.load_supervisor(scratch("missing.yaml")), parse_error);
+  EXPECT_THROW(d.load_supervisor(scratch / "missing.yaml"), parse_error);
   EXPECT_EQ(d.generation(), 2u);
   EXPECT_EQ(d.supervisor_name(), "S1");
   to_enemy_at_medium(s);
   EXPECT_EQ(names(d, s.enabled()), std::vector<std::string>{"avoid_enemy"});
 }
 
-TEST(dcm_session, stats_count_sessions_events_decisions_and_errors) {
+TEST(DcmSession, StatsCountSessionsEventsDecisionsAndErrors) {
   dcm d(config(decide_mode::sample));
   {
     dcm_session a(d);
@@ -402,8 +387,8 @@ TEST(dcm_session, stats_count_sessions_events_decisions_and_errors) {
   EXPECT_EQ(st.supervisor, "");
 }
 
-TEST(dcm_session, the_same_seed_gives_the_same_mission_through_two_links) {
-  dcm d(config(decide_mode::sample, supervisor{s1_supervisor(robot_plant())}, "S1"));
+TEST(DcmSession, TheSameSeedGivesTheSameMissionThroughTwoLinks) {
+  dcm d(config(decide_mode::sample, supervisor{s1_supervisor(costed_robot_plant())}, "S1"));
   session_link a(d);
   session_link b(d);
   std::mt19937_64 world(1);
@@ -459,7 +444,7 @@ void expect_usable(tcp_link& link) {
 
 }  // namespace
 
-TEST(dcm_protocol, a_connection_greets_and_answers_without_sockets) {
+TEST(DcmProtocol, AConnectionGreetsAndAnswersWithoutSockets) {
   dcm d(config(decide_mode::sample));
   dcm_connection c(d);
   const nlohmann::json hello = parse(c.greeting());
@@ -487,7 +472,7 @@ TEST(dcm_protocol, a_connection_greets_and_answers_without_sockets) {
   EXPECT_TRUE(c.closing());
 }
 
-TEST(dcm_protocol, every_malformed_request_gets_its_error_code_and_changes_nothing) {
+TEST(DcmProtocol, EveryMalformedRequestGetsItsErrorCodeAndChangesNothing) {
   dcm d(config(decide_mode::sample));
   dcm_connection c(d);
   c.handle(R"({"type":"reset","seed":1})");
@@ -540,7 +525,7 @@ TEST(dcm_protocol, every_malformed_request_gets_its_error_code_and_changes_nothi
   EXPECT_EQ(ok["state_name"], "enemy_found|full|ok");
 }
 
-TEST(dcm_tcp, a_robot_connects_and_runs_a_mission) {
+TEST(DcmTcp, ARobotConnectsAndRunsAMission) {
   dcm_server srv(config(decide_mode::sample), {.port = 0});
   srv.start();
   ASSERT_NE(srv.port(), 0);
@@ -567,7 +552,7 @@ TEST(dcm_tcp, a_robot_connects_and_runs_a_mission) {
   srv.stop();  // twice is fine
 }
 
-TEST(dcm_tcp, malformed_lines_never_close_the_connection) {
+TEST(DcmTcp, MalformedLinesNeverCloseTheConnection) {
   dcm_server srv(config(decide_mode::sample), {.port = 0, .max_line = 4096});
   srv.start();
   tcp_link link("127.0.0.1", srv.port(), quick());
@@ -597,7 +582,7 @@ TEST(dcm_tcp, malformed_lines_never_close_the_connection) {
   EXPECT_EQ(link.report("start_mission").state_name, "searching|full|ok");
 }
 
-TEST(dcm_tcp, two_robots_have_independent_sessions) {
+TEST(DcmTcp, TwoRobotsHaveIndependentSessions) {
   dcm_server srv(config(decide_mode::sample), {.port = 0});
   srv.start();
   tcp_link a("127.0.0.1", srv.port(), quick());
@@ -615,7 +600,7 @@ TEST(dcm_tcp, two_robots_have_independent_sessions) {
   EXPECT_TRUE(a.report("fight_enemy").ok);
 }
 
-TEST(dcm_tcp, a_robot_that_disconnects_mid_mission_frees_its_session) {
+TEST(DcmTcp, ARobotThatDisconnectsMidMissionFreesItsSession) {
   dcm_server srv(config(decide_mode::sample), {.port = 0});
   srv.start();
   tcp_link watcher("127.0.0.1", srv.port(), quick());
@@ -636,11 +621,12 @@ TEST(dcm_tcp, a_robot_that_disconnects_mid_mission_frees_its_session) {
   EXPECT_EQ(srv.model().stats().sessions_total, 2u);
 }
 
-TEST(dcm_tcp, a_loaded_supervisor_takes_over_at_the_next_reset) {
-  const automaton plant = robot_plant();
-  const fs::path s1_file = scratch("S1-tcp.yaml");
+TEST(DcmTcp, ALoadedSupervisorTakesOverAtTheNextReset) {
+  const automaton plant = costed_robot_plant();
+  const fs::path scratch = scratch_dir();
+  const fs::path s1_file = scratch / "S1.yaml";
   write_file_atomically(s1_file, to_yaml(s1_supervisor(plant)));
-  const fs::path bad_file = scratch("bad-tcp.yaml");
+  const fs::path bad_file = scratch / "bad.yaml";
   write_file_atomically(bad_file, "musel: 1\nname: x\nevents:\n  - {name: serch}\nautomata: [\n");
   dcm_server srv(config(decide_mode::sample), {.port = 0});
   srv.start();
@@ -683,9 +669,9 @@ TEST(dcm_tcp, a_loaded_supervisor_takes_over_at_the_next_reset) {
       "load_failed");
 }
 
-TEST(dcm_tcp, the_same_seed_gives_the_same_decisions_in_process_and_over_tcp) {
+TEST(DcmTcp, TheSameSeedGivesTheSameDecisionsInProcessAndOverTcp) {
   auto d = std::make_shared<dcm>(
-      config(decide_mode::sample, supervisor{s1_supervisor(robot_plant())}, "S1"));
+      config(decide_mode::sample, supervisor{s1_supervisor(costed_robot_plant())}, "S1"));
   dcm_server srv(d, {.port = 0});
   srv.start();
   tcp_link remote("127.0.0.1", srv.port(), quick());
@@ -717,7 +703,7 @@ TEST(dcm_tcp, the_same_seed_gives_the_same_decisions_in_process_and_over_tcp) {
   EXPECT_GT(decisions, 20u);
 }
 
-TEST(dcm_tcp, an_unreachable_or_silent_server_throws_dcm_unavailable) {
+TEST(DcmTcp, AnUnreachableOrSilentServerThrowsDcmUnavailable) {
   // Nothing listens on a port just released.
   std::uint16_t port = 0;
   {
@@ -738,9 +724,16 @@ TEST(dcm_tcp, an_unreachable_or_silent_server_throws_dcm_unavailable) {
   ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
   tcp_link_options o;
   o.connect_timeout = std::chrono::milliseconds(200);
-  const auto t0 = std::chrono::steady_clock::now();
-  EXPECT_THROW(tcp_link("127.0.0.1", ntohs(addr.sin_port), o), dcm_unavailable);
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  // What ends the wait is the connect timeout of these options (not the default of 5 s, nor
+  // the greeting of some server): the error says so.
+  const std::uint16_t silent = ntohs(addr.sin_port);
+  try {
+    const tcp_link link("127.0.0.1", silent, o);
+    ADD_FAILURE() << "a listener that never greets gave a link";
+  } catch (const dcm_unavailable& e) {
+    EXPECT_EQ(std::string(e.what()),
+              fmt::format("DCM at 127.0.0.1:{}: no answer within 200 ms (reading)", silent));
+  }
   ::close(fd);
   // A server that stops under a connected robot.
   auto srv = std::make_unique<dcm_server>(config(decide_mode::uniform, {}, {}, false),
@@ -753,7 +746,7 @@ TEST(dcm_tcp, an_unreachable_or_silent_server_throws_dcm_unavailable) {
   EXPECT_FALSE(robot.connected());
 }
 
-TEST(dcm_tcp, a_client_that_never_reads_is_throttled_and_loses_no_reply) {
+TEST(DcmTcp, AClientThatNeverReadsIsThrottledAndLosesNoReply) {
   // A client pipelines 20 000 requests without reading. The server stops reading from it
   // once its unsent replies pass the bound (4 KiB here), so they cannot pile up without end;
   // another robot is served meanwhile; when the first client reads, every reply is there,
@@ -775,26 +768,57 @@ TEST(dcm_tcp, a_client_that_never_reads_is_throttled_and_loses_no_reply) {
   ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
   const int n = 20000;
   std::atomic<int> sent{0};
+  std::atomic<bool> stalled{false};  // a send found the connection full
+  std::atomic<bool> finished{false};
   // 1 KiB a request (unknown members are ignored) and a stats reply each: 20 MiB each way,
   // more than the kernel's socket buffers hold, so the sender must stall while the server
-  // holds back.
+  // holds back. Sends do not block: a full connection is seen (EAGAIN), then waited out.
   const std::string pad(1000, 'x');
   std::thread flood([&] {
     std::string line;
     for (int i = 0; i < n; ++i) {
       line = fmt::format("{{\"type\":\"stats\",\"id\":{},\"pad\":\"{}\"}}\n", i, pad);
-      if (::send(fd, line.data(), line.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(line.size()))
-        return;
+      std::size_t done = 0;
+      while (done < line.size()) {
+        const ssize_t k =
+            ::send(fd, line.data() + done, line.size() - done, MSG_NOSIGNAL | MSG_DONTWAIT);
+        if (k > 0) {
+          done += static_cast<std::size_t>(k);
+        } else if (k < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+          stalled = true;
+          pollfd p{fd, POLLOUT, 0};
+          if (::poll(&p, 1, 10000) <= 0) break;  // no room for 10 s: give up
+        } else if (!(k < 0 && errno == EINTR)) {
+          break;
+        }
+      }
+      if (done < line.size()) break;
       ++sent;
     }
+    finished = true;
   });
-  // The flood stalls against the server's bound and the kernel's buffers...
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  EXPECT_LT(sent.load(), n);
-  // ...while another robot is served.
+  // However a test below ends, the flood ends too: a shut socket fails its sends and polls.
+  struct stop_flood {
+    std::thread& t;
+    int fd;
+    ~stop_flood() {
+      if (!t.joinable()) return;
+      ::shutdown(fd, SHUT_RDWR);
+      t.join();
+    }
+  } stop{flood, fd};
+  // The flood stalls against the server's bound and the kernel's buffers (a bounded wait for
+  // that state; the ctest timeout bounds the test as a whole)...
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (!stalled && !finished && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_TRUE(stalled.load()) << "the connection never filled up: " << sent.load() << " of " << n
+                              << " requests sent";
+  // ...and stays stalled while another robot is served.
   tcp_link other("127.0.0.1", srv.port(), quick());
   EXPECT_TRUE(other.reset(3).ok);
   EXPECT_TRUE(other.report("start_mission").ok);
+  EXPECT_LT(sent.load(), n);
   // Reading drains it: the greeting, then one reply per request, in order.
   std::string buffer;
   int replies = -1;  // the greeting comes first
@@ -821,7 +845,7 @@ TEST(dcm_tcp, a_client_that_never_reads_is_throttled_and_loses_no_reply) {
   ::close(fd);
 }
 
-TEST(dcm_tcp, a_busy_port_and_a_full_server_are_reported) {
+TEST(DcmTcp, ABusyPortAndAFullServerAreReported) {
   dcm_server a(config(decide_mode::uniform, {}, {}, false), {.port = 0, .max_sessions = 1});
   a.start();
   dcm_server b(config(decide_mode::uniform, {}, {}, false), {.port = a.port()});
@@ -844,7 +868,7 @@ TEST(dcm_tcp, a_busy_port_and_a_full_server_are_reported) {
   EXPECT_TRUE(first.reset(1).ok);
 }
 
-TEST(dcm_tcp, stop_after_sessions_ends_the_server_by_itself) {
+TEST(DcmTcp, StopAfterSessionsEndsTheServerByItself) {
   std::vector<std::string> log;
   std::mutex m;
   dcm_server srv(config(decide_mode::uniform, {}, {}, false),
@@ -867,7 +891,7 @@ TEST(dcm_tcp, stop_after_sessions_ends_the_server_by_itself) {
             log.end());
 }
 
-TEST(dcm_tcp, ten_thousand_round_trips_over_loopback_are_all_answered_in_order) {
+TEST(DcmTcp, TenThousandRoundTripsOverLoopbackAreAllAnsweredInOrder) {
   // Their speed is bench_testbed's (bench/README.md); here every one must be answered, in
   // order, with the state it leads to.
   dcm_server srv(config(decide_mode::sample), {.port = 0});
@@ -943,11 +967,12 @@ std::optional<int> await_exit(pid_t pid, int seconds) {
   return status;
 }
 
-TEST(dcm_cli, musel_serve_listens_answers_and_exits_after_its_sessions) {
-  const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
+TEST(DcmCli, MuselServeListensAnswersAndExitsAfterItsSessions) {
+  const fs::path musel = musel_binary();
   if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
-  const served s = spawn_serve(musel, {"--model", dir + "plant.yaml", "--costs", dir + "costs.csv",
-                                       "--port", "0", "--sessions", "1", "--quiet"});
+  const served s =
+      spawn_serve(musel, {"--model", robot_file("plant.yaml"), "--costs", robot_file("costs.csv"),
+                          "--port", "0", "--sessions", "1", "--quiet"});
   ASSERT_GT(s.pid, 0);
   const std::string prefix = "musel serve: listening on 127.0.0.1:";
   if (s.first_line.rfind(prefix, 0) != 0) {
@@ -969,11 +994,11 @@ TEST(dcm_cli, musel_serve_listens_answers_and_exits_after_its_sessions) {
   EXPECT_EQ(WEXITSTATUS(*status), 0);
 }
 
-TEST(dcm_cli, musel_serve_stops_cleanly_on_sigterm) {
-  const fs::path musel = fs::path(MUSEL_BINARY_DIR) / "tools" / "musel";
+TEST(DcmCli, MuselServeStopsCleanlyOnSigterm) {
+  const fs::path musel = musel_binary();
   if (!fs::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
   const served s = spawn_serve(
-      musel, {"--model", dir + "plant.yaml", "--decide", "uniform", "--json", "--quiet"});
+      musel, {"--model", robot_file("plant.yaml"), "--decide", "uniform", "--json", "--quiet"});
   ASSERT_GT(s.pid, 0);
   nlohmann::json j = nlohmann::json::parse(s.first_line, nullptr, false);
   if (j.is_discarded()) {

@@ -14,17 +14,14 @@
 #include "musel/io/traces.hpp"
 #include "musel/measure/measure.hpp"
 
+#include "support/models.hpp"
+
 using namespace musel;
+using namespace musel::fixtures;
 
 namespace {
 
-const std::string examples = std::string(MUSEL_SOURCE_DIR) + "/examples/";
-
-automaton three_state_machine() {
-  return build_plant(read_model(examples + "three-state-machine.yaml"));
-}
-
-TEST(hoeffding, bound_and_sample_size) {
+TEST(Hoeffding, BoundAndSampleSize) {
   // BACKGROUND §5: ε = 0.02 at α = 0.05 needs 4612 visits.
   EXPECT_EQ(hoeffding_visits(0.02, 0.05), 4612u);
   EXPECT_LE(hoeffding_epsilon(4612, 0.05), 0.02);
@@ -36,7 +33,7 @@ TEST(hoeffding, bound_and_sample_size) {
   EXPECT_THROW(hoeffding_visits(0.0, 0.05), model_error);
 }
 
-TEST(traces, format_lines_comments_blanks) {
+TEST(Traces, FormatLinesCommentsBlanks) {
   const auto t =
       parse_traces("# header\nstart_mission  search\t\n\n  # only a comment\nx y # z\n", "t.txt");
   ASSERT_EQ(t.size(), 2u);
@@ -86,14 +83,14 @@ void expect_within_hoeffding(const automaton& g, std::size_t walks, std::uint64_
   ::testing::Test::RecordProperty("worst_error_over_bound", std::to_string(worst_ratio));
 }
 
-TEST(identify, three_state_machine_within_the_hoeffding_bound) {
-  const automaton g = three_state_machine();
+TEST(Identify, ThreeStateMachineWithinTheHoeffdingBound) {
+  const automaton g = example_plant("three-state-machine.yaml");
   ASSERT_TRUE(g.has_costs());
   expect_within_hoeffding(g, 3000, 17);
 }
 
-TEST(identify, robot_plant_within_the_hoeffding_bound) {
-  automaton g = build_plant(read_model(examples + "robot/plant.yaml"));
+TEST(Identify, RobotPlantWithinTheHoeffdingBound) {
+  automaton g = robot_plant();
   // Known costs: at each state, unequal shares of 0.97 (θ = 0.03), heavier on later events.
   std::vector<double> c(g.num_transitions());
   for (state_id q = 0; q < g.num_states(); ++q) {
@@ -108,8 +105,8 @@ TEST(identify, robot_plant_within_the_hoeffding_bound) {
   expect_within_hoeffding(g, 2000, 23);
 }
 
-TEST(identify, the_error_shrinks_with_more_visits) {
-  const automaton g = three_state_machine();
+TEST(Identify, TheErrorShrinksWithMoreVisits) {
+  const automaton g = example_plant("three-state-machine.yaml");
   identify_options o;
   o.theta = 0.0;
   o.restart_each_line = true;
@@ -123,8 +120,8 @@ TEST(identify, the_error_shrinks_with_more_visits) {
   EXPECT_LT(worst(20000), worst(200));
 }
 
-TEST(identify, recursive_estimate_is_the_frequency_with_residue) {
-  const automaton g = three_state_machine();
+TEST(Identify, RecursiveEstimateIsTheFrequencyWithResidue) {
+  const automaton g = example_plant("three-state-machine.yaml");
   const auto traces = sample_walks(g, 500, 3);
   identify_options o;
   o.theta = 0.05;
@@ -140,8 +137,8 @@ TEST(identify, recursive_estimate_is_the_frequency_with_residue) {
   }
 }
 
-TEST(identify, unmodelled_events_are_reported_and_raise_theta) {
-  const automaton g = three_state_machine();
+TEST(Identify, UnmodelledEventsAreReportedAndRaiseTheta) {
+  const automaton g = example_plant("three-state-machine.yaml");
   // idle -a-> busy -b-> idle; "f" at idle is not allowed there; "zap" is no event at all.
   const auto traces = parse_traces("a b f a\na zap b\n", "t.txt");
   identify_options o;
@@ -178,8 +175,8 @@ TEST(identify, unmodelled_events_are_reported_and_raise_theta) {
   EXPECT_EQ(id.events, 7u);
 }
 
-TEST(identify, unvisited_states_get_the_documented_fallback) {
-  const automaton g = three_state_machine();
+TEST(Identify, UnvisitedStatesGetTheDocumentedFallback) {
+  const automaton g = example_plant("three-state-machine.yaml");
   const auto traces = parse_traces("a b a b\n", "t.txt");  // never reaches "down"
   identify_options o;
   o.theta = 0.02;
@@ -196,8 +193,8 @@ TEST(identify, unvisited_states_get_the_documented_fallback) {
   EXPECT_THROW(parse_unvisited_fallback("flat"), model_error);
 }
 
-TEST(identify, state_carries_over_lines_and_restarts_when_it_must) {
-  const automaton g = three_state_machine();
+TEST(Identify, StateCarriesOverLinesAndRestartsWhenItMust) {
+  const automaton g = example_plant("three-state-machine.yaml");
   // Line 1 ends in busy; line 2 starts with b, which busy allows: carried over.
   // Line 3 starts with a at idle... line 2 ended in idle, fine. Line 4 starts with a after
   // line 3 ended in busy, which cannot take a while the initial state can: a restart.
@@ -213,8 +210,8 @@ TEST(identify, state_carries_over_lines_and_restarts_when_it_must) {
   EXPECT_EQ(id2.unmodelled.front().event, "b");
 }
 
-TEST(identify, history_of_tracked_entries) {
-  const automaton g = three_state_machine();
+TEST(Identify, HistoryOfTrackedEntries) {
+  const automaton g = example_plant("three-state-machine.yaml");
   identify_options o;
   o.theta = 0.0;
   o.restart_each_line = true;
@@ -246,8 +243,8 @@ TEST(identify, history_of_tracked_entries) {
   EXPECT_THROW(identify(g, {}, o), model_error);
 }
 
-TEST(identify, automatic_tracking_picks_busy_entries_at_states_with_a_choice) {
-  const automaton g = three_state_machine();
+TEST(Identify, AutomaticTrackingPicksBusyEntriesAtStatesWithAChoice) {
+  const automaton g = example_plant("three-state-machine.yaml");
   identify_options o;
   o.restart_each_line = true;
   const identification id = identify(g, sample_walks(g, 200, 2), o);
@@ -255,20 +252,20 @@ TEST(identify, automatic_tracking_picks_busy_entries_at_states_with_a_choice) {
   for (const auto& h : id.history) EXPECT_EQ(g.state_name(h.state), "busy");  // two events
 }
 
-TEST(identify, costs_csv_round_trip) {
-  const automaton g = three_state_machine();
+TEST(Identify, CostsCsvRoundTrip) {
+  const automaton g = example_plant("three-state-machine.yaml");
   const identification id = identify(g, sample_walks(g, 300, 4), {.theta = 0.01});
   const std::string csv = to_costs_csv(id.plant);
   automaton back = g;
   apply_costs(back, parse_costs_csv(csv, "c.csv"));
   for (std::size_t t = 0; t < g.num_transitions(); ++t)
     EXPECT_DOUBLE_EQ(back.costs()[t], id.plant.costs()[t]);
-  automaton bare = build_plant(read_model(examples + "robot/plant.yaml"));
+  automaton bare = robot_plant();
   EXPECT_THROW(to_costs_csv(bare), model_error);
 }
 
-TEST(identify, rejects_bad_options) {
-  const automaton g = three_state_machine();
+TEST(Identify, RejectsBadOptions) {
+  const automaton g = example_plant("three-state-machine.yaml");
   EXPECT_THROW(identify(g, {}, {.theta = 1.0}), model_error);
   EXPECT_THROW(identify(g, {}, {.theta = -0.1}), model_error);
   EXPECT_THROW(identify(g, {}, {.theta = 0.01, .alpha = 0.0}), model_error);
