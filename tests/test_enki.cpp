@@ -15,6 +15,7 @@
 #include "musel/robot/report/snapshot.hpp"
 
 #include "support/models.hpp"
+#include "support/robot.hpp"
 
 namespace musel {
 namespace {

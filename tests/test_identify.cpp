@@ -1,4 +1,4 @@
-// Identification of event costs from traces (BACKGROUND §5): the estimator, the Hoeffding
+// Identification of event costs from traces (docs/theory.md §5): the estimator, the Hoeffding
 // bound, unmodelled events, unvisited states, the history, and the trace format.
 #include <gtest/gtest.h>
 
@@ -22,7 +22,7 @@ using namespace musel::fixtures;
 namespace {
 
 TEST(Hoeffding, BoundAndSampleSize) {
-  // BACKGROUND §5: ε = 0.02 at α = 0.05 needs 4612 visits.
+  // docs/theory.md §5: ε = 0.02 at α = 0.05 needs 4612 visits.
   EXPECT_EQ(hoeffding_visits(0.02, 0.05), 4612u);
   EXPECT_LE(hoeffding_epsilon(4612, 0.05), 0.02);
   EXPECT_GT(hoeffding_epsilon(4611, 0.05), 0.02);

@@ -46,7 +46,7 @@ automaton make_plant(const std::vector<std::pair<std::string, double>>& states,
   return std::move(b).build();
 }
 
-// BACKGROUND §2: μi = 0.2 + 0.5 μb, μb = 0.4 μi + 0.1 μd, μd = −1 + 0.6 μi.
+// docs/theory.md §2: μi = 0.2 + 0.5 μb, μb = 0.4 μi + 0.1 μd, μd = −1 + 0.6 μi.
 // Substituting μd: μb = 0.46 μi − 0.1, so μi = 0.2 + 0.23 μi − 0.05, μi = 0.15/0.77 = 15/77;
 // μb = 0.46·15/77 − 0.1 = −0.8/77 = −4/385; μd = −1 + 9/77 = −68/77.
 automaton three_state_machine() {
@@ -74,7 +74,7 @@ automaton loop_and_dead_end() {
 }
 const std::vector<double> loop_and_dead_end_mu = {-1.0 / 5, -3.0 / 10, -1.0};
 
-// BACKGROUND §4's counterexample plant, everything enabled: μk = χk + 0.5 μ0 for k = 1..3,
+// docs/theory.md §4's counterexample plant, everything enabled: μk = χk + 0.5 μ0 for k = 1..3,
 // μ0 = 0.1 μ1 + 0.4 μ2 + 0.4 μ3 = 0.1 + 0.2 − 0.4 + (0.05 + 0.2 + 0.2) μ0 = −0.1 + 0.45 μ0,
 // so μ0 = −0.1/0.55 = −2/11, μ1 = 1 − 1/11 = 10/11, μ2 = 1/2 − 1/11 = 9/22,
 // μ3 = −1 − 1/11 = −12/11.

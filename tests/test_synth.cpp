@@ -1,4 +1,4 @@
-// Synthesis: exact answers on the counterexample of BACKGROUND §4, brute force over every
+// Synthesis: exact answers on the counterexample of docs/theory.md §4, brute force over every
 // supervisor of small random plants, monotonicity, the certificate and the closed loop.
 #include <gtest/gtest.h>
 
@@ -69,7 +69,7 @@ std::vector<double> dense_solve(std::vector<std::vector<double>> pi, std::vector
 }
 
 // One Π row of a state for a given enabled mask of its controllable transitions, derived
-// from BACKGROUND §3 directly (not through apply()).
+// from docs/theory.md §3 directly (not through apply()).
 std::vector<double> pi_row(const automaton& g, state_id s, const std::vector<std::size_t>& ctrl,
                            unsigned mask, convention c) {
   std::vector<double> row(g.num_states(), 0.0);

@@ -17,6 +17,7 @@
 #include "musel/supcon/supcon.hpp"
 
 #include "support/models.hpp"
+#include "support/robot.hpp"
 
 namespace musel {
 namespace {

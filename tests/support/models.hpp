@@ -1,11 +1,10 @@
-// musel objects the tests share: the plants and the arena of the shipped examples, and the
+// musel objects the tests share: the plants of the shipped examples, and the
 // cost of a transition by names. Paths and files are in support/fixtures.hpp.
 #pragma once
 
 #include <stdexcept>
 #include <string>
 
-#include "musel/enki/arena.hpp"
 #include "musel/io/model_file.hpp"
 #include "support/fixtures.hpp"
 
@@ -33,12 +32,6 @@ inline automaton costed_robot_plant() {
 inline const automaton& cached_robot_plant() {
   static const automaton g = robot_plant();
   return g;
-}
-
-// The arena of examples/robot/arena.yaml, read once per test process.
-inline const arena_scenario& robot_arena() {
-  static const arena_scenario a = read_arena_scenario(robot_file("arena.yaml"));
-  return a;
 }
 
 // The cost of the transition state --event--> in g (which must have costs). Throws
