@@ -4,7 +4,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all setup build run test bench fuzz install-test format clean
+.PHONY: all setup build run test test-core bench fuzz install-test format clean
 
 all: build
 
@@ -23,9 +23,17 @@ build: setup $(BUILD)/CMakeCache.txt
 run: build
 	$(BUILD)/tools/musel paper --engine enki --out out/paper
 
-## Every test, through ctest.
+## Every test, through ctest (the include layering among them); then the toolkit alone.
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) --timeout 600
+	$(MAKE) --no-print-directory test-core
+
+## The toolkit without the robot (MUSEL_BUILD_ROBOT=OFF: no Enki, no gnuplot): its build,
+## its tests and the find_package consumer (docs/architecture.md).
+test-core: setup
+	cmake -S . -B $(BUILD)-core -DCMAKE_BUILD_TYPE=Release -DMUSEL_BUILD_ROBOT=OFF $(CMAKE_FLAGS)
+	cmake --build $(BUILD)-core -j $(JOBS)
+	cd $(BUILD)-core && ctest --output-on-failure -j $(JOBS) --timeout 600
 
 ## Benchmarks (not part of `make test`); results are recorded in bench/README.md.
 bench: setup
@@ -43,4 +51,4 @@ format:
 	clang-format -i $$(git ls-files '*.cpp' '*.hpp')
 
 clean:
-	rm -rf $(BUILD) build-bench build-fuzz
+	rm -rf $(BUILD) $(BUILD)-core build-bench build-fuzz

@@ -61,6 +61,7 @@ if(OpenMP_CXX_FOUND)
 endif()
 musel_add_test(test_generate test_generate.cpp)
 musel_add_test(test_dcm test_dcm.cpp)
+musel_add_test(test_util test_util.cpp)
 
 # The include layering of docs/architecture.md (scripts/check_layers.py).
 find_package(Python3 COMPONENTS Interpreter REQUIRED)

@@ -93,4 +93,33 @@ yaml_fields::handler yaml_fields::probability(double& out, std::string what) con
   };
 }
 
+YAML::Node yaml_fields::load_versioned(
+    const std::string& text, const std::string& version_key, const std::string& not_a_map,
+    const std::vector<std::pair<std::string, std::string>>& others) const {
+  const YAML::Node doc = load(text);
+  if (!doc.IsMap()) fail(doc, not_a_map);
+  if (!doc[version_key]) {
+    for (const auto& [key, message] : others)
+      if (doc[key]) fail(doc, message);
+    fail(doc, fmt::format("missing '{}: 1' (the format version)", version_key));
+  }
+  return doc;
+}
+
+yaml_fields::handler yaml_fields::version_one(const std::string& key,
+                                              const std::string& format) const {
+  return [this, key, format](const YAML::Node& v) {
+    if (integer(v, key) != 1)
+      fail(v, fmt::format("unsupported {} format version (this musel reads version 1)", format));
+  };
+}
+
+void yaml_fields::check_document(const std::function<void()>& check) const {
+  try {
+    check();
+  } catch (const model_error& e) {
+    throw parse_error(diagnostic{source_, 0, 0, e.what()});
+  }
+}
+
 }  // namespace musel::detail

@@ -30,6 +30,17 @@ class yaml_fields {
 
   [[noreturn]] void fail(const YAML::Node& n, const std::string& message) const;
 
+  /// The document of `text`, which must be a map with the format-version key `version_key`
+  /// ("musel-arena"). `not_a_map` is the error for another document; a document without the
+  /// key but with the key of a known other format (`others`: key, error) gets that error.
+  YAML::Node load_versioned(const std::string& text, const std::string& version_key,
+                            const std::string& not_a_map,
+                            const std::vector<std::pair<std::string, std::string>>& others) const;
+  /// The handler of the version key: 1 is the only version; `format` names it in the error.
+  handler version_one(const std::string& key, const std::string& format) const;
+  /// Runs a whole-document check and gives its model_error as a parse_error of the file.
+  void check_document(const std::function<void()>& check) const;
+
   /// Calls each entry's handler for its key; unknown and repeated keys are errors. `where`
   /// is the map's dotted path ("" for the document itself).
   void map(const YAML::Node& node, const std::string& where,

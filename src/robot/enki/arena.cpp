@@ -161,22 +161,15 @@ class arena_reader : detail::yaml_fields {
       : yaml_fields(std::move(source), "the arena scenario"), source_(this->source()) {}
 
   arena_scenario read(const std::string& text) {
-    const YAML::Node doc = load(text);
+    const YAML::Node doc = load_versioned(
+        text, "musel-arena", "an arena scenario is a map (musel-arena: 1, name, arena, ...)",
+        {{"musel-scenario",
+          "this is a scenario of the abstract simulator, not an arena (an arena starts with "
+          "'musel-arena: 1'; see docs/arena-format.md)"}});
     arena_scenario s;
     s.source = source_;
-    if (!doc.IsMap()) fail(doc, "an arena scenario is a map (musel-arena: 1, name, arena, ...)");
-    if (!doc["musel-arena"]) {
-      fail(doc, doc["musel-scenario"]
-                    ? "this is a scenario of the abstract simulator, not an arena (an arena "
-                      "starts with 'musel-arena: 1'; see docs/arena-format.md)"
-                    : "missing 'musel-arena: 1' (the format version)");
-    }
     map(doc, "",
-        {{"musel-arena",
-          [&](const YAML::Node& v) {
-            if (integer(v, "musel-arena") != 1)
-              fail(v, "unsupported arena format version (this musel reads version 1)");
-          }},
+        {{"musel-arena", version_one("musel-arena", "arena")},
          {"name", [&](const YAML::Node& v) { s.name = scalar(v, "name"); }},
          {"arena", [&](const YAML::Node& v) { read_arena(v, s); }},
          {"base",
@@ -228,11 +221,7 @@ class arena_reader : detail::yaml_fields {
                   }}});
           }},
          {"events", [&](const YAML::Node& v) { read_scenario_events(*this, v, s.events); }}});
-    try {
-      validate(s);
-    } catch (const model_error& e) {
-      throw parse_error(diagnostic{source_, 0, 0, e.what()});
-    }
+    check_document([&] { validate(s); });
     return s;
   }
 

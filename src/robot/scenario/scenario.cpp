@@ -102,21 +102,15 @@ class scenario_reader : detail::yaml_fields {
       : yaml_fields(std::move(source), "the scenario"), source_(this->source()) {}
 
   scenario read(const std::string& text) {
-    const YAML::Node doc = load(text);
+    const YAML::Node doc = load_versioned(
+        text, "musel-scenario", "a scenario file is a map (musel-scenario: 1, name, search, ...)",
+        {{"automata",
+          "this is a model file, not a scenario (a scenario starts with 'musel-scenario: 1'; "
+          "see docs/scenario-format.md)"}});
     scenario s;
     s.source = source_;
-    if (!doc.IsMap()) fail(doc, "a scenario file is a map (musel-scenario: 1, name, search, ...)");
-    if (!doc["musel-scenario"]) {
-      fail(doc, doc["automata"] ? "this is a model file, not a scenario (a scenario starts with "
-                                  "'musel-scenario: 1'; see docs/scenario-format.md)"
-                                : "missing 'musel-scenario: 1' (the format version)");
-    }
     map(doc, "",
-        {{"musel-scenario",
-          [&](const YAML::Node& v) {
-            if (integer(v, "musel-scenario") != 1)
-              fail(v, "unsupported scenario format version (this musel reads version 1)");
-          }},
+        {{"musel-scenario", version_one("musel-scenario", "scenario")},
          {"name", [&](const YAML::Node& v) { s.name = scalar(v, "name"); }},
          {"time_unit", [&](const YAML::Node& v) { s.time_unit = scalar(v, "time_unit"); }},
          {"search",
@@ -182,11 +176,7 @@ class scenario_reader : detail::yaml_fields {
                   }}});
           }},
          {"events", [&](const YAML::Node& v) { read_scenario_events(*this, v, s.events); }}});
-    try {
-      validate(s);
-    } catch (const model_error& e) {
-      throw parse_error(diagnostic{source_, 0, 0, e.what()});
-    }
+    check_document([&] { validate(s); });
     return s;
   }
 
