@@ -53,4 +53,5 @@ set(MUSEL_ROBOT_SOURCES
   src/robot/report/gnuplot.cpp
   src/robot/report/snapshot.cpp
   src/robot/report/paper.cpp
+  src/robot/report/paper_json.cpp
 )

@@ -197,6 +197,34 @@ TEST(Paper, TheJsonOutputHasTheDocumentedKeys) {
   EXPECT_TRUE(fs::exists(dir / "report.md"));
 }
 
+// The figures of `musel paper --json` without what depends on the machine (wall times, paths).
+nlohmann::json figures_of(const paper_result& r) {
+  nlohmann::json j = paper_to_json(r);
+  for (const char* k : {"seconds", "times", "files", "out", "robot_dir"}) j.erase(k);
+  j["q_learning"].erase("seconds");
+  nlohmann::json table4 = nlohmann::json::array();
+  for (std::size_t i = 0; i < r.table4.size(); ++i)
+    if (!r.table4[i].timing) table4.push_back(j["table4"][i]);
+  j["table4"] = table4;
+  return j;
+}
+
+// Every figure of seed 2004, exactly, against tests/data/paper/seed-2004.json (made by this
+// test with MUSEL_UPDATE_GOLDEN=1; its figures are those of the release before the layout of
+// docs/architecture.md, on every key the two share).
+TEST(Paper, TheFiguresOfSeed2004AreTheGoldenOnes) {
+  const fs::path golden = fs::path(MUSEL_SOURCE_DIR) / "tests/data/paper/seed-2004.json";
+  const nlohmann::json now = figures_of(default_run());
+  if (std::getenv("MUSEL_UPDATE_GOLDEN")) {
+    fs::create_directories(golden.parent_path());
+    std::ofstream(golden) << now.dump(2) << '\n';
+  }
+  const nlohmann::json expected = nlohmann::json::parse(read_file(golden));
+  const nlohmann::json patch = nlohmann::json::diff(expected, now);
+  EXPECT_TRUE(patch.empty()) << "the figures differ from " << golden.string() << " (JSON patch "
+                             << "from the golden to now): " << patch.dump().substr(0, 2000);
+}
+
 TEST(Paper, TheEnkiEngineAddsTheExperimentOnPhysicsAndReproduces) {
   // A small run on physics twice with one seed: the same Enki tables and files, every
   // decision through the DCM over loopback TCP; the report has the section and its files.

@@ -7,6 +7,7 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "musel/error.hpp"
+#include "musel/io/identification.hpp"
 #include "musel/robot/report/paper.hpp"
 
 namespace musel::cli {
@@ -24,120 +25,6 @@ struct paper_args {
   std::optional<std::filesystem::path> arena;
   common_options common;
 };
-
-// A contender: every statistic (statistics_to_json), its size, and "cumulative", the name
-// docs/paper.md gives cumulative_performance.
-nlohmann::json supervisor_json(const paper_supervisor& s) {
-  nlohmann::json j = statistics_to_json(s.stats);
-  j["states"] = s.states;
-  j["transitions"] = s.transitions;
-  j["mu_initial"] = s.mu_initial;
-  j["cumulative"] = s.stats.cumulative_performance();
-  return j;
-}
-
-nlohmann::json optional_json(const std::optional<std::size_t>& v) {
-  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
-}
-
-nlohmann::json paper_json(const paper_result& r, const paper_args& a) {
-  nlohmann::json j;
-  j["seed"] = r.seed;
-  j["identify_seed"] = r.identify_seed;
-  j["learning_seed"] = r.learning_seed;
-  j["robot_dir"] = r.robot_dir.generic_string();
-  j["out"] = a.out.generic_string();
-  j["files"] = r.files;
-  j["convention"] = "redistribute";
-  j["plant"] = {{"states", r.plant_states},
-                {"transitions", r.plant_transitions},
-                {"events", r.plant_events},
-                {"controllable_events", r.controllable_events}};
-  const identification& id = r.id;
-  j["identification"] = {
-      {"missions", id.missions},
-      {"events", id.events},
-      {"theta", id.theta},
-      {"visited", id.plant.num_states() - id.unvisited.size()},
-      {"min_visits", id.min_visits()},
-      {"worst_epsilon", id.min_visits() ? nlohmann::json(id.worst_epsilon()) : nlohmann::json()},
-      {"unmodelled", id.unmodelled.size()},
-      {"unobserved_transitions", id.unobserved}};
-  auto iterations = [](const synthesis_result& s) {
-    nlohmann::json v = nlohmann::json::array();
-    for (const auto& it : s.iterations) v.push_back(it.mu_initial);
-    return v;
-  };
-  j["table2"] = {{"paper", iterations(r.paper_rule)}, {"optimal", iterations(r.optimal_rule)}};
-  nlohmann::json sups = nlohmann::json::object();
-  for (const auto& s : r.supervisors) sups[s.key] = supervisor_json(s);
-  j["supervisors"] = sups;
-  const qlearning_result& q = r.learning;
-  nlohmann::json curve = nlohmann::json::array();
-  for (const auto& c : q.curve)
-    curve.push_back({{"missions", c.missions},
-                     {"events", c.events},
-                     {"exploration", c.exploration},
-                     {"mu_greedy", c.mu_greedy},
-                     {"mean_performance", c.mean_performance},
-                     {"gap", c.gap}});
-  j["q_learning"] = {{"missions", q.missions},
-                     {"events", q.events},
-                     {"table_size", q.table_size},
-                     {"visited_entries", q.visited_entries},
-                     {"updates", q.updates},
-                     {"target", r.learning_options.target},
-                     {"missions_to_target", optional_json(q.missions_to_target)},
-                     {"missions_to_stay", optional_json(q.missions_to_stay)},
-                     {"mu_initial", q.mu_initial},
-                     {"mu_star", r.mu_star},
-                     {"mu_star_single", r.mu_star_single},
-                     {"gap", q.curve.back().gap},
-                     {"seconds", q.seconds},
-                     {"curve", curve}};
-  nlohmann::json t4 = nlohmann::json::array();
-  for (const auto& t : r.table4)
-    t4.push_back(
-        {{"item", t.item}, {"q_learning", t.q_learning}, {"mu_selection", t.mu_selection}});
-  j["table4"] = t4;
-  if (r.enki) {
-    const paper_enki_result& e = *r.enki;
-    const identification& eid = e.bed.id;
-    nlohmann::json esups = nlohmann::json::object();
-    for (const auto& s : e.supervisors) esups[s.key] = supervisor_json(s);
-    nlohmann::json stages = nlohmann::json::array();
-    for (const auto& st : e.bed.stages)
-      stages.push_back({{"stage", st.stage},
-                        {"seconds", st.run.seconds},
-                        {"simulated_seconds", st.run.simulated_seconds},
-                        {"control_steps", st.run.control_steps},
-                        {"round_trips", st.run.requests},
-                        {"dcm_errors", st.run.dcm_errors}});
-    j["enki"] = {{"arena", e.arena.generic_string()},
-                 {"robots", e.robots},
-                 {"identify_seed", e.bed.identify_seed},
-                 {"identification",
-                  {{"missions", eid.missions},
-                   {"events", eid.events},
-                   {"visited", eid.plant.num_states() - eid.unvisited.size()},
-                   {"min_visits", eid.min_visits()},
-                   {"unmodelled", eid.unmodelled.size()}}},
-                 {"mu_star", e.mu_star},
-                 {"optimum_is_best", e.optimum_is_best},
-                 {"supervisors", esups},
-                 {"conclusions", e.conclusions},
-                 {"stages", stages},
-                 {"seconds", e.bed.seconds}};
-  }
-  j["optimum_is_best"] = r.optimum_is_best;
-  j["conclusions"] = r.conclusions;
-  j["warnings"] = r.warnings;
-  nlohmann::json times = nlohmann::json::object();
-  for (const auto& t : r.times) times[t.stage] = t.seconds;
-  j["times"] = times;
-  j["seconds"] = r.seconds;
-  return j;
-}
 
 void run_paper_command(const paper_args& a) {
   if (a.threads == 0) throw usage_error("--threads must be at least 1");
@@ -185,7 +72,7 @@ void run_paper_command(const paper_args& a) {
   if (counter_open) std::cerr << '\n';
   for (const auto& w : r.warnings) warn(a.common, w);
   if (a.common.json) {
-    print_json(paper_json(r, a));
+    print_json(paper_to_json(r, a.out));
     return;
   }
   std::cout << paper_tables_text(r);

@@ -49,7 +49,12 @@ std::array<vec2, 4> corners(const arena_box& b) {
   return out;
 }
 
-// Distance from p to the box (0 inside).
+}  // namespace
+
+std::vector<double> default_sensor_angles() {
+  return {-90 * deg, -50 * deg, -25 * deg, 0.0, 25 * deg, 50 * deg, 90 * deg};
+}
+
 double distance_to_box(const arena_box& b, vec2 p) {
   const double c = std::cos(b.angle), s = std::sin(b.angle);
   const double dx = p.x - b.center.x, dy = p.y - b.center.y;
@@ -57,12 +62,6 @@ double distance_to_box(const arena_box& b, vec2 p) {
   const double ox = std::max(0.0, std::abs(lx) - b.width / 2);
   const double oy = std::max(0.0, std::abs(ly) - b.height / 2);
   return std::hypot(ox, oy);
-}
-
-}  // namespace
-
-std::vector<double> default_sensor_angles() {
-  return {-90 * deg, -50 * deg, -25 * deg, 0.0, 25 * deg, 50 * deg, 90 * deg};
 }
 
 void validate(const arena_scenario& s) {

@@ -162,14 +162,6 @@ double ray_box(vec2 o, double dx, double dy, const arena_box& b) {
   return t0;
 }
 
-double box_distance(const arena_box& b, vec2 p) {
-  const double c = std::cos(b.angle), s = std::sin(b.angle);
-  const double dx = p.x - b.center.x, dy = p.y - b.center.y;
-  const double lx = c * dx + s * dy, ly = -s * dx + c * dy;
-  return std::hypot(std::max(0.0, std::abs(lx) - b.width / 2),
-                    std::max(0.0, std::abs(ly) - b.height / 2));
-}
-
 }  // namespace
 
 // The grid of shortest distances to the base.
@@ -186,7 +178,7 @@ class arena_map {
         const vec2 p = center(i, j);
         bool b = p.x < grow - 2.0 || p.y < grow - 2.0 || p.x > s.width - grow + 2.0 ||
                  p.y > s.height - grow + 2.0;
-        for (const arena_box& o : s.obstacles) b = b || box_distance(o, p) < grow;
+        for (const arena_box& o : s.obstacles) b = b || distance_to_box(o, p) < grow;
         for (const arena_unit* u : {&s.blue, &s.pink})
           b = b || std::hypot(p.x - u->position.x, p.y - u->position.y) < u->radius + grow;
         blocked[index(i, j)] = b ? 1 : 0;
@@ -644,7 +636,8 @@ struct arena_world::impl {
         const vec2 g{s.enemy.post.x + d * std::cos(a), s.enemy.post.y + d * std::sin(a)};
         bool free = g.x > s.enemy.radius && g.y > s.enemy.radius &&
                     g.x < s.width - s.enemy.radius && g.y < s.height - s.enemy.radius;
-        for (const arena_box& o : s.obstacles) free = free && box_distance(o, g) > s.enemy.radius;
+        for (const arena_box& o : s.obstacles)
+          free = free && distance_to_box(o, g) > s.enemy.radius;
         if (free) {
           enemy_goal = g;
           break;

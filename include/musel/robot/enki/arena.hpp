@@ -143,6 +143,9 @@ struct arena_scenario {
   double control_period() const { return 1.0 / control_rate; }
 };
 
+/// Distance from p to the box (0 inside it).
+double distance_to_box(const arena_box& b, vec2 p);
+
 /// Checks ranges and consistency (bodies inside the arena and clear of each other and of the
 /// obstacles, thresholds in order, positive sizes); throws model_error naming the field.
 void validate(const arena_scenario& s);

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -145,6 +146,11 @@ paper_result run_paper(const paper_options& options = {});
 /// The tables as text (what `musel paper` prints): plant, identification, Table II, Table
 /// III, the Q-learning summary and Table IV. Timings appear only in lines with "wall time".
 std::string paper_tables_text(const paper_result& r);
+
+/// The results as one JSON object (`musel paper --json`, docs/paper.md): seeds, plant,
+/// identification, Table II, every contender's statistics, Q-learning, Table IV, the test bed
+/// with paper_engine::enki, conclusions, times. `out` is the folder named in "out".
+nlohmann::json paper_to_json(const paper_result& r, const std::filesystem::path& out = {});
 
 /// The CSVs run_paper writes.
 std::string table2_csv(const paper_result& r);  ///< k,paper,optimal

@@ -1,0 +1,113 @@
+// `musel paper --json`: the experiment's results as one JSON object (docs/paper.md, "JSON").
+#include <nlohmann/json.hpp>
+
+#include "musel/io/identification.hpp"
+#include "musel/robot/report/paper.hpp"
+#include "musel/robot/stats/stats.hpp"
+
+namespace musel {
+
+namespace {
+
+// A contender: every statistic (statistics_to_json), its size, and "cumulative", the name
+// docs/paper.md gives cumulative_performance.
+nlohmann::json supervisor_json(const paper_supervisor& s) {
+  nlohmann::json j = statistics_to_json(s.stats);
+  j["states"] = s.states;
+  j["transitions"] = s.transitions;
+  j["mu_initial"] = s.mu_initial;
+  j["cumulative"] = s.stats.cumulative_performance();
+  return j;
+}
+
+nlohmann::json optional_json(const std::optional<std::size_t>& v) {
+  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
+}
+
+}  // namespace
+
+nlohmann::json paper_to_json(const paper_result& r, const std::filesystem::path& out) {
+  nlohmann::json j;
+  j["seed"] = r.seed;
+  j["identify_seed"] = r.identify_seed;
+  j["learning_seed"] = r.learning_seed;
+  j["robot_dir"] = r.robot_dir.generic_string();
+  j["out"] = out.generic_string();
+  j["files"] = r.files;
+  j["convention"] = "redistribute";
+  j["plant"] = {{"states", r.plant_states},
+                {"transitions", r.plant_transitions},
+                {"events", r.plant_events},
+                {"controllable_events", r.controllable_events}};
+  j["identification"] = identification_to_json(r.id, false);
+  auto iterations = [](const synthesis_result& s) {
+    nlohmann::json v = nlohmann::json::array();
+    for (const auto& it : s.iterations) v.push_back(it.mu_initial);
+    return v;
+  };
+  j["table2"] = {{"paper", iterations(r.paper_rule)}, {"optimal", iterations(r.optimal_rule)}};
+  nlohmann::json sups = nlohmann::json::object();
+  for (const auto& s : r.supervisors) sups[s.key] = supervisor_json(s);
+  j["supervisors"] = sups;
+  const qlearning_result& q = r.learning;
+  nlohmann::json curve = nlohmann::json::array();
+  for (const auto& c : q.curve)
+    curve.push_back({{"missions", c.missions},
+                     {"events", c.events},
+                     {"exploration", c.exploration},
+                     {"mu_greedy", c.mu_greedy},
+                     {"mean_performance", c.mean_performance},
+                     {"gap", c.gap}});
+  j["q_learning"] = {{"missions", q.missions},
+                     {"events", q.events},
+                     {"table_size", q.table_size},
+                     {"visited_entries", q.visited_entries},
+                     {"updates", q.updates},
+                     {"target", r.learning_options.target},
+                     {"missions_to_target", optional_json(q.missions_to_target)},
+                     {"missions_to_stay", optional_json(q.missions_to_stay)},
+                     {"mu_initial", q.mu_initial},
+                     {"mu_star", r.mu_star},
+                     {"mu_star_single", r.mu_star_single},
+                     {"gap", q.curve.back().gap},
+                     {"seconds", q.seconds},
+                     {"curve", curve}};
+  nlohmann::json t4 = nlohmann::json::array();
+  for (const auto& t : r.table4)
+    t4.push_back(
+        {{"item", t.item}, {"q_learning", t.q_learning}, {"mu_selection", t.mu_selection}});
+  j["table4"] = t4;
+  if (r.enki) {
+    const paper_enki_result& e = *r.enki;
+    nlohmann::json esups = nlohmann::json::object();
+    for (const auto& s : e.supervisors) esups[s.key] = supervisor_json(s);
+    nlohmann::json stages = nlohmann::json::array();
+    for (const auto& st : e.bed.stages)
+      stages.push_back({{"stage", st.stage},
+                        {"seconds", st.run.seconds},
+                        {"simulated_seconds", st.run.simulated_seconds},
+                        {"control_steps", st.run.control_steps},
+                        {"round_trips", st.run.requests},
+                        {"dcm_errors", st.run.dcm_errors}});
+    j["enki"] = {{"arena", e.arena.generic_string()},
+                 {"robots", e.robots},
+                 {"identify_seed", e.bed.identify_seed},
+                 {"identification", identification_to_json(e.bed.id, false)},
+                 {"mu_star", e.mu_star},
+                 {"optimum_is_best", e.optimum_is_best},
+                 {"supervisors", esups},
+                 {"conclusions", e.conclusions},
+                 {"stages", stages},
+                 {"seconds", e.bed.seconds}};
+  }
+  j["optimum_is_best"] = r.optimum_is_best;
+  j["conclusions"] = r.conclusions;
+  j["warnings"] = r.warnings;
+  nlohmann::json times = nlohmann::json::object();
+  for (const auto& t : r.times) times[t.stage] = t.seconds;
+  j["times"] = times;
+  j["seconds"] = r.seconds;
+  return j;
+}
+
+}  // namespace musel
