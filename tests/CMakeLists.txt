@@ -63,6 +63,12 @@ musel_add_test(test_generate test_generate.cpp)
 musel_add_test(test_dcm test_dcm.cpp)
 musel_add_test(test_util test_util.cpp)
 
+# The README's sample output is the golden one.
+add_test(NAME readme_sample
+         COMMAND ${CMAKE_COMMAND} -DREADME=${PROJECT_SOURCE_DIR}/README.md
+                 -DGOLDEN=${CMAKE_CURRENT_SOURCE_DIR}/cli/cases/measure_text.stdout
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/readme_sample.cmake)
+
 # The include layering of docs/architecture.md (scripts/check_layers.py).
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME include_layering COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py)

@@ -1,0 +1,18 @@
+# The README's sample output of `musel measure` is the golden output of the same command.
+# -DREADME=<README.md> -DGOLDEN=<tests/cli/cases/measure_text.stdout>
+file(READ "${README}" readme)
+file(READ "${GOLDEN}" golden)
+set(prompt "$ musel measure examples/three-state-machine.yaml\n")
+string(FIND "${readme}" "${prompt}" at)
+if(at EQUAL -1)
+  message(FATAL_ERROR "README.md has no sample of `${prompt}`")
+endif()
+string(LENGTH "${prompt}" n)
+math(EXPR at "${at} + ${n}")
+string(SUBSTRING "${readme}" ${at} -1 rest)
+string(FIND "${rest}" "```" end)
+string(SUBSTRING "${rest}" 0 ${end} sample)
+if(NOT sample STREQUAL golden)
+  message(FATAL_ERROR "README.md's sample output differs from ${GOLDEN}:\n${sample}\n---\n${golden}")
+endif()
+message(STATUS "README sample = golden")
