@@ -31,6 +31,7 @@ set(MUSEL_SOURCES
   src/io/supervisor_file.cpp
   src/io/traces.cpp
   src/io/identification.cpp
+  src/io/results_json.cpp
   src/dcm/session.cpp
   src/dcm/protocol.cpp
   src/dcm/server.cpp

@@ -5,6 +5,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/io/results_json.hpp"
 #include "musel/measure/measure.hpp"
 
 namespace musel::cli {
@@ -48,17 +49,8 @@ void run_measure(const measure_args& a) {
 
   const state_id q0 = plant.initial();
   if (a.common.json) {
-    nlohmann::json j;
+    nlohmann::json j = measure_to_json(plant, r);
     j["model"] = a.model.string();
-    j["states"] = plant.state_names();
-    j["mu"] = r.mu;
-    j["chi"] = std::vector<double>(plant.chi().begin(), plant.chi().end());
-    j["initial"] = plant.state_name(q0);
-    j["mu_initial"] = r.mu[q0];
-    j["solver"] = {{"method", to_string(rep.method)},        {"status", to_string(rep.status)},
-                   {"iterations", rep.iterations},           {"residual", rep.residual},
-                   {"error_bound", rep.error_bound},         {"max_row_sum", rep.max_row_sum},
-                   {"ill_conditioned", rep.ill_conditioned}, {"seconds", rep.seconds}};
     print_json(j);
     if (rep.status != solve_status::converged) throw model_error("the solve did not converge");
     return;

@@ -7,6 +7,7 @@
 #include "common.hpp"
 #include "musel/compose/compose.hpp"
 #include "musel/compose/reachability.hpp"
+#include "musel/io/results_json.hpp"
 #include "musel/measure/measure.hpp"
 #include "musel/supcon/supcon.hpp"
 
@@ -62,10 +63,10 @@ void run_info(const info_args& a) {
     tau = totals.empty() ? 0.0 : *std::max_element(totals.begin(), totals.end());
   }
   if (a.common.json) {
-    nlohmann::json j = summary_json(plant);
+    nlohmann::json j = automaton_summary_json(plant);
     j["model"] = a.model.string();
     j["components"] = nlohmann::json::array();
-    for (const auto& c : m.components) j["components"].push_back(summary_json(c));
+    for (const auto& c : m.components) j["components"].push_back(automaton_summary_json(c));
     j["controllable"] = controllable;
     j["uncontrollable"] = uncontrollable;
     j["accessible"] = n_acc;
@@ -106,7 +107,7 @@ void run_compose(const compose_args& a) {
   composition c = compose(ptrs, options);
   if (a.output) write_output(c.plant, *a.output);
   if (a.common.json) {
-    nlohmann::json j = summary_json(c.plant);
+    nlohmann::json j = automaton_summary_json(c.plant);
     j["components"] = parts.size();
     if (a.output) j["output"] = a.output->string();
     print_json(j);
@@ -131,9 +132,9 @@ void run_supcon(const supcon_args& a) {
     warn(a.common, "the supremal controllable sublanguage is empty: no supervisor exists");
   if (a.output) write_output(r.supervisor, *a.output);
   if (a.common.json) {
-    nlohmann::json j = summary_json(r.supervisor);
-    j["plant"] = summary_json(plant);
-    j["spec"] = summary_json(spec);
+    nlohmann::json j = automaton_summary_json(r.supervisor);
+    j["plant"] = automaton_summary_json(plant);
+    j["spec"] = automaton_summary_json(spec);
     if (a.output) j["output"] = a.output->string();
     print_json(j);
   } else {
@@ -156,7 +157,7 @@ void run_convert(const convert_args& a) {
   automaton plant = load_plant(a.input, a.costs);
   write_output(plant, a.output);
   if (a.common.json) {
-    nlohmann::json j = summary_json(plant);
+    nlohmann::json j = automaton_summary_json(plant);
     j["output"] = a.output.string();
     print_json(j);
   } else {

@@ -8,6 +8,7 @@
 #include "common.hpp"
 #include "musel/io/dot.hpp"
 #include "musel/io/model_file.hpp"
+#include "musel/io/results_json.hpp"
 #include "musel/io/supervisor_file.hpp"
 #include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"
@@ -29,16 +30,6 @@ struct synthesize_args {
   std::optional<std::filesystem::path> dot;
   common_options common;
 };
-
-nlohmann::json iteration_json(const synthesis_iteration& it) {
-  return {{"k", it.k},
-          {"mu_initial", it.mu_initial},
-          {"changed", it.changed},
-          {"largest_change", it.largest_change},
-          {"largest_decrease", it.largest_decrease},
-          {"solve", {{"iterations", it.solver_iterations}, {"seconds", it.solve_seconds}}},
-          {"improve", {{"seconds", it.improve_seconds}}}};
-}
 
 void run_synthesize(const synthesize_args& a) {
   synthesis_options o;
@@ -88,26 +79,9 @@ void run_synthesize(const synthesize_args& a) {
   }
 
   if (a.common.json) {
-    nlohmann::json j;
+    nlohmann::json j = synthesis_to_json(plant, r);
     j["model"] = a.model.string();
-    j["rule"] = to_string(r.rule);
-    j["convention"] = to_string(r.conv);
-    j["single"] = r.single;
-    j["allow_deadlock"] = r.allow_deadlock;
     j["tolerance"] = o.tolerance;
-    j["iterations"] = nlohmann::json::array();
-    for (const auto& it : r.iterations) j["iterations"].push_back(iteration_json(it));
-    j["states"] = plant.state_names();
-    j["mu"] = r.mu;
-    j["initial"] = plant.state_name(q0);
-    j["mu_initial"] = r.mu[q0];
-    j["enabled"] = state_feedback_to_json(plant, r.policy)["enabled"];
-    j["converged"] = r.converged;
-    j["certificate"] = r.certificate;
-    j["certificate_state"] = r.certificate_state == no_state
-                                 ? nlohmann::json(nullptr)
-                                 : nlohmann::json(plant.state_name(r.certificate_state));
-    j["warnings"] = r.warnings;
     j["output"] = a.output ? nlohmann::json(a.output->string()) : nlohmann::json(nullptr);
     j["dot"] = a.dot ? nlohmann::json(a.dot->string()) : nlohmann::json(nullptr);
     print_json(j);

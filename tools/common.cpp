@@ -41,23 +41,6 @@ void write_output(const automaton& g, const std::filesystem::path& file) {
   write_automaton(g, file);
 }
 
-nlohmann::json summary_json(const automaton& g) {
-  std::size_t controllable = 0;
-  for (event_id e : g.alphabet())
-    if (g.events().controllable(e)) ++controllable;
-  nlohmann::json j;
-  j["name"] = g.name();
-  j["states"] = g.num_states();
-  j["transitions"] = g.num_transitions();
-  j["events"] = g.alphabet().size();
-  j["controllable_events"] = controllable;
-  j["marked"] = g.num_marked();
-  j["initial"] =
-      g.initial() == no_state ? nlohmann::json(nullptr) : nlohmann::json(g.state_name(g.initial()));
-  j["has_costs"] = g.has_costs();
-  return j;
-}
-
 std::string number(double v) {
   return fmt::format("{}", v);
 }

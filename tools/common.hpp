@@ -49,9 +49,6 @@ void warn(const common_options& options, const std::string& message);
 /// Writes `g` to `file` (format by extension) atomically.
 void write_output(const automaton& g, const std::filesystem::path& file);
 
-/// The figures that describe an automaton in every command's JSON output.
-nlohmann::json summary_json(const automaton& g);
-
 /// A value formatted for tables: shortest round-trip representation.
 std::string number(double v);
 
