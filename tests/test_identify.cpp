@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -272,3 +273,24 @@ TEST(Identify, RejectsBadOptions) {
 }
 
 }  // namespace
+
+TEST(TraceFile, WrittenAsMissionsFinishAndWholeAtTheEnd) {
+  const auto dir = fixtures::scratch_dir();
+  const auto file = dir / "run.txt";
+  const auto partial = dir / "run.txt.partial";
+  trace_file_writer w(file, "# robot 7\n");
+  w.add(mission_trace{{"start_mission", "search"}, 0});
+  EXPECT_FALSE(std::filesystem::exists(file));  // never a half-written FILE
+  EXPECT_EQ(fixtures::read_file(partial), "# robot 7\nstart_mission search\n");
+  w.add(mission_trace{{"start_mission", "return_to_base"}, 0});
+  w.finish();
+  EXPECT_FALSE(std::filesystem::exists(partial));
+  const auto back = read_traces(file);
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[1].events, (std::vector<std::string>{"start_mission", "return_to_base"}));
+  EXPECT_EQ(back[1].line, 3);
+
+  trace_file_writer none(std::nullopt, "# nothing\n");  // no file: writes nothing, never fails
+  none.add(mission_trace{{"search"}, 0});
+  none.finish();
+}

@@ -13,6 +13,7 @@
 #include "musel/dcm/client.hpp"
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
+#include "musel/io/traces.hpp"
 #include "musel/robot/enki/arena.hpp"
 #include "musel/robot/enki/runner.hpp"
 #include "musel/robot/report/snapshot.hpp"
@@ -62,44 +63,6 @@ std::pair<std::string, std::uint16_t> parse_address(const std::string& text) {
   return {host, static_cast<std::uint16_t>(port)};
 }
 
-// The trace is written to FILE.partial after every mission and renamed to FILE at the end, so
-// a run that dies leaves its finished missions and never a half-written FILE.
-class trace_writer {
- public:
-  trace_writer(std::optional<std::filesystem::path> file, std::string header)
-      : file_(std::move(file)), text_(std::move(header)) {
-    flush();
-  }
-  void add(const std::string& line) {
-    text_ += line;
-    text_ += '\n';
-    flush();
-  }
-  void finish() {
-    if (!file_) return;
-    write_file_atomically(*file_, text_);
-    std::error_code ec;
-    std::filesystem::remove(partial(), ec);
-  }
-
- private:
-  std::filesystem::path partial() const { return file_->string() + ".partial"; }
-  void flush() {
-    if (file_) write_file_atomically(partial(), text_);
-  }
-  std::optional<std::filesystem::path> file_;
-  std::string text_;
-};
-
-std::string join(const std::vector<std::string>& v) {
-  std::string out;
-  for (const auto& s : v) {
-    if (!out.empty()) out += ' ';
-    out += s;
-  }
-  return out;
-}
-
 void run_robot(const robot_args& a) {
   const auto [host, port] = parse_address(a.connect);
   if (a.missions == 0) throw usage_error("--missions must be at least 1");
@@ -116,10 +79,10 @@ void run_robot(const robot_args& a) {
   const arena_scenario world = read_arena_scenario(a.scenario_file);
   const arena_runner runner(world);
 
-  trace_writer trace(a.trace,
-                     fmt::format("# musel robot: arena {}, seed {}, missions {}..{}, DCM {}:{}\n",
-                                 a.scenario_file.generic_string(), a.seed, a.first_mission,
-                                 a.first_mission + a.missions - 1, host, port));
+  trace_file_writer trace(
+      a.trace, fmt::format("# musel robot: arena {}, seed {}, missions {}..{}, DCM {}:{}\n",
+                           a.scenario_file.generic_string(), a.seed, a.first_mission,
+                           a.first_mission + a.missions - 1, host, port));
   nlohmann::json missions = nlohmann::json::array();
   std::size_t counts[4] = {0, 0, 0, 0};
   std::size_t errors = 0;
@@ -141,7 +104,7 @@ void run_robot(const robot_args& a) {
   ro.on_notice = [&](const std::string& line) { std::cerr << "musel robot: " << line << '\n'; };
   ro.on_mission = [&](const arena_mission& m) {
     errors += m.dcm_errors;
-    trace.add(join(m.events));
+    trace.add(mission_trace{m.events, 0});
     if (!m.dcm_lost) ++counts[static_cast<std::size_t>(m.outcome)];
     if (!a.common.quiet && !a.common.json)
       std::cout << fmt::format(

@@ -2,6 +2,7 @@
 #include "musel/io/traces.hpp"
 
 #include "musel/error.hpp"
+#include "musel/io/model_file.hpp"
 #include "util/files.hpp"
 
 namespace musel {
@@ -53,6 +54,27 @@ std::string to_trace_text(const std::vector<mission_trace>& traces) {
     out += '\n';
   }
   return out;
+}
+
+trace_file_writer::trace_file_writer(std::optional<std::filesystem::path> file, std::string header)
+    : file_(std::move(file)), text_(std::move(header)) {
+  flush();
+}
+
+void trace_file_writer::add(const mission_trace& mission) {
+  text_ += to_trace_text({mission});
+  flush();
+}
+
+void trace_file_writer::finish() {
+  if (!file_) return;
+  write_file_atomically(*file_, text_);
+  std::error_code ec;
+  std::filesystem::remove(file_->string() + ".partial", ec);
+}
+
+void trace_file_writer::flush() const {
+  if (file_) write_file_atomically(file_->string() + ".partial", text_);
 }
 
 }  // namespace musel

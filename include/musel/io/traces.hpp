@@ -2,6 +2,7 @@
 /// Trace files (docs/identify.md): one mission per line, event names separated by blanks,
 /// `#` to the end of a line is a comment.
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,5 +21,28 @@ std::vector<mission_trace> read_traces(const std::filesystem::path& file);
 
 /// Trace text of the given missions (the inverse of parse_traces, without comments).
 std::string to_trace_text(const std::vector<mission_trace>& traces);
+
+/// A trace file written as missions finish: the text so far goes to FILE.partial after every
+/// mission and FILE is written (atomically) by finish(), so a run that dies leaves its
+/// finished missions and never a half-written FILE. Without a file it writes nothing.
+///
+///     trace_file_writer w("run.txt", "# my robot, seed 7\n");
+///     w.add(mission_trace{{"start_mission", "search"}});
+///     w.finish();
+class trace_file_writer {
+ public:
+  /// `header` (comment lines, each ending in a newline) starts the file.
+  trace_file_writer(std::optional<std::filesystem::path> file, std::string header);
+  /// Appends one mission's line and rewrites FILE.partial. Throws std::runtime_error on I/O
+  /// failure.
+  void add(const mission_trace& mission);
+  /// Writes FILE and removes FILE.partial.
+  void finish();
+
+ private:
+  void flush() const;
+  std::optional<std::filesystem::path> file_;
+  std::string text_;
+};
 
 }  // namespace musel
