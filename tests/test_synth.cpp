@@ -336,6 +336,24 @@ TEST(ClosedLoop, OptimalDominatesPaper) {
   EXPECT_NEAR(d.largest_gain, -2.0 / 11 + 54.0 / 55, 1e-12);
 }
 
+TEST(ClosedLoop, CompareLoopsMeasuresEveryLoopAndComparesEveryPair) {
+  automaton g = example_plant("counterexample.yaml");
+  auto paper = synthesize(g, with(synthesis_rule::paper, convention::redistribute));
+  auto opt = synthesize(g, with(synthesis_rule::optimal, convention::redistribute));
+  const loop_comparison c = compare_loops(
+      {{"optimal", "synthesized", "", apply(g, opt.policy, convention::redistribute), {}},
+       {"paper", "synthesized", "", apply(g, paper.policy, convention::redistribute), {}}});
+  ASSERT_EQ(c.loops.size(), 2u);
+  EXPECT_EQ(c.loops[0].mu, opt.mu);  // the measure of each loop, filled in
+  EXPECT_EQ(c.loops[1].mu, paper.mu);
+  // Both orders, as compare_closed_loops gives them.
+  EXPECT_TRUE(c.pairs[0][1].first_dominates);
+  EXPECT_FALSE(c.pairs[0][1].second_dominates);
+  EXPECT_NEAR(c.pairs[0][1].largest_gain, -2.0 / 11 + 54.0 / 55, 1e-12);
+  EXPECT_TRUE(c.pairs[1][0].second_dominates);
+  EXPECT_NEAR(c.pairs[1][0].largest_loss, -2.0 / 11 + 54.0 / 55, 1e-12);
+}
+
 TEST(Synthesis, NoControllableEventsGivesThePlant) {
   for (convention c : {convention::redistribute, convention::selfloop})
     for (synthesis_rule rule : {synthesis_rule::paper, synthesis_rule::optimal})

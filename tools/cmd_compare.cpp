@@ -5,6 +5,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/io/results_json.hpp"
 #include "musel/io/supervisor_file.hpp"
 #include "musel/measure/measure.hpp"
 #include "musel/synth/supervisor.hpp"
@@ -25,26 +26,14 @@ struct compare_args {
   common_options common;
 };
 
-struct entry {
-  std::string name;
-  std::string kind;  // "plant", "state feedback", "automaton", "synthesized"
-  std::string file;
-  closed_loop cl;
-  std::vector<double> mu;
-};
-
 void run_compare(const compare_args& a) {
   const convention conv = parse_convention(a.convention);
   automaton plant = load_plant(a.model, a.costs);
   if (plant.initial() == no_state)
     throw model_error(a.model.string() + ": the plant has no initial state");
-  std::vector<entry> entries;
+  std::vector<compared_loop> loops;
   auto add = [&](std::string name, std::string kind, std::string file, closed_loop cl) {
-    measure_result m = measure(cl.loop);
-    if (m.report.status != solve_status::converged)
-      throw model_error(fmt::format("the measure of '{}' did not converge", name));
-    entries.push_back(
-        {std::move(name), std::move(kind), std::move(file), std::move(cl), std::move(m.mu)});
+    loops.push_back({std::move(name), std::move(kind), std::move(file), std::move(cl), {}});
   };
   if (a.open_loop) add("plant", "plant", "", apply(plant, permissive(plant), conv));
   for (const auto& file : a.supervisors) {
@@ -63,43 +52,19 @@ void run_compare(const compare_args& a) {
     synthesis_result r = synthesize(plant, o);
     add(to_string(rule), "synthesized", "", apply(plant, r.policy, conv));
   }
-  if (entries.empty())
+  if (loops.empty())
     throw usage_error(
         "nothing to compare: give supervisor files, --open-loop, --optimal or --paper");
-
+  const loop_comparison c = compare_loops(std::move(loops), a.tolerance);
+  const std::vector<compared_loop>& entries = c.loops;
+  const auto& d = c.pairs;
   const std::size_t k = entries.size();
-  std::vector<std::vector<dominance>> d(k, std::vector<dominance>(k));
-  for (std::size_t i = 0; i < k; ++i)
-    for (std::size_t j = 0; j < k; ++j)
-      if (i != j)
-        d[i][j] = compare_closed_loops(entries[i].cl, entries[i].mu, entries[j].cl, entries[j].mu,
-                                       a.tolerance);
 
   if (a.common.json) {
-    nlohmann::json j;
+    nlohmann::json j = comparison_to_json(c);
     j["model"] = a.model.string();
     j["convention"] = to_string(conv);
     j["tolerance"] = a.tolerance;
-    j["supervisors"] = nlohmann::json::array();
-    for (const auto& e : entries)
-      j["supervisors"].push_back(
-          {{"name", e.name},
-           {"kind", e.kind},
-           {"file", e.file.empty() ? nlohmann::json(nullptr) : nlohmann::json(e.file)},
-           {"states", e.cl.loop.num_states()},
-           {"transitions", e.cl.loop.num_transitions()},
-           {"disabled", e.cl.disabled.size()},
-           {"mu_initial", e.mu[e.cl.loop.initial()]}});
-    j["dominance"] = nlohmann::json::array();
-    for (std::size_t x = 0; x < k; ++x)
-      for (std::size_t y = x + 1; y < k; ++y)
-        j["dominance"].push_back({{"first", entries[x].name},
-                                  {"second", entries[y].name},
-                                  {"first_dominates", d[x][y].first_dominates},
-                                  {"second_dominates", d[x][y].second_dominates},
-                                  {"pairs", d[x][y].pairs},
-                                  {"largest_gain", d[x][y].largest_gain},
-                                  {"largest_loss", d[x][y].largest_loss}});
     print_json(j);
     return;
   }

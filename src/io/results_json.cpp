@@ -79,4 +79,31 @@ nlohmann::json synthesis_to_json(const automaton& plant, const synthesis_result&
   return j;
 }
 
+nlohmann::json comparison_to_json(const loop_comparison& c) {
+  nlohmann::json j;
+  j["supervisors"] = nlohmann::json::array();
+  for (const auto& e : c.loops)
+    j["supervisors"].push_back(
+        {{"name", e.name},
+         {"kind", e.kind},
+         {"file", e.file.empty() ? nlohmann::json(nullptr) : nlohmann::json(e.file)},
+         {"states", e.cl.loop.num_states()},
+         {"transitions", e.cl.loop.num_transitions()},
+         {"disabled", e.cl.disabled.size()},
+         {"mu_initial", e.mu[e.cl.loop.initial()]}});
+  j["dominance"] = nlohmann::json::array();
+  for (std::size_t x = 0; x < c.loops.size(); ++x)
+    for (std::size_t y = x + 1; y < c.loops.size(); ++y) {
+      const dominance& d = c.pairs[x][y];
+      j["dominance"].push_back({{"first", c.loops[x].name},
+                                {"second", c.loops[y].name},
+                                {"first_dominates", d.first_dominates},
+                                {"second_dominates", d.second_dominates},
+                                {"pairs", d.pairs},
+                                {"largest_gain", d.largest_gain},
+                                {"largest_loss", d.largest_loss}});
+    }
+  return j;
+}
+
 }  // namespace musel

@@ -378,4 +378,23 @@ dominance compare_closed_loops(const closed_loop& a, std::span<const double> mu_
   return d;
 }
 
+loop_comparison compare_loops(std::vector<compared_loop> loops, double tolerance) {
+  for (compared_loop& l : loops) {
+    measure_result m = measure(l.cl.loop);
+    if (m.report.status != solve_status::converged)
+      throw model_error(fmt::format("the measure of '{}' did not converge", l.name));
+    l.mu = std::move(m.mu);
+  }
+  loop_comparison c;
+  const std::size_t k = loops.size();
+  c.pairs.assign(k, std::vector<dominance>(k));
+  for (std::size_t i = 0; i < k; ++i)
+    for (std::size_t j = 0; j < k; ++j)
+      if (i != j)
+        c.pairs[i][j] =
+            compare_closed_loops(loops[i].cl, loops[i].mu, loops[j].cl, loops[j].mu, tolerance);
+  c.loops = std::move(loops);
+  return c;
+}
+
 }  // namespace musel

@@ -6,6 +6,7 @@
 
 #include "musel/automaton/automaton.hpp"
 #include "musel/measure/measure.hpp"
+#include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"
 
 namespace musel {
@@ -30,5 +31,10 @@ nlohmann::json synthesis_iteration_json(const synthesis_iteration& it);
 /// "initial", "mu_initial", "enabled" (the policy JSON's map), "converged", "certificate",
 /// "certificate_state" (null when none), "warnings"}.
 nlohmann::json synthesis_to_json(const automaton& plant, const synthesis_result& r);
+
+/// {"supervisors": [{"name", "kind", "file" (null when none), "states", "transitions",
+/// "disabled", "mu_initial"}], "dominance": [{"first", "second", "first_dominates",
+/// "second_dominates", "pairs", "largest_gain", "largest_loss"}]} (each unordered pair once).
+nlohmann::json comparison_to_json(const loop_comparison& c);
 
 }  // namespace musel

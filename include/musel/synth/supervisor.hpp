@@ -129,4 +129,24 @@ dominance compare_closed_loops(const closed_loop& a, std::span<const double> mu_
                                const closed_loop& b, std::span<const double> mu_b,
                                double tolerance = 1e-9);
 
+/// One closed loop of a comparison, with μ of every closed-loop state.
+struct compared_loop {
+  std::string name;
+  std::string kind;  ///< "plant", "state feedback", "automaton", "synthesized"
+  std::string file;  ///< where the supervisor came from (empty: none)
+  closed_loop cl;
+  std::vector<double> mu;
+};
+
+/// Closed loops of one plant side by side: each measured, every ordered pair compared.
+struct loop_comparison {
+  std::vector<compared_loop> loops;
+  /// dominance[i][j]: loops[i] against loops[j] (the diagonal is left default).
+  std::vector<std::vector<dominance>> pairs;
+};
+
+/// Measures each loop (its `mu` is filled in) and compares every pair along common strings.
+/// Throws model_error naming a loop whose measure does not converge.
+loop_comparison compare_loops(std::vector<compared_loop> loops, double tolerance = 1e-9);
+
 }  // namespace musel
