@@ -45,23 +45,6 @@ struct simulate_args {
   common_options common;
 };
 
-nlohmann::json unmodelled_json(const simulator& sim, const run_result& r) {
-  nlohmann::json un = nlohmann::json::array();
-  for (const auto& u : r.unmodelled)
-    un.push_back({{"state", sim.plant().state_name(u.state)},
-                  {"event", sim.events().name(u.event)},
-                  {"count", u.count}});
-  return un;
-}
-
-void print_unmodelled(const simulator& sim, const run_result& r) {
-  if (r.unmodelled.empty()) return;
-  std::cout << fmt::format("unmodelled events in run '{}' (the model's state stayed):\n", r.policy);
-  for (const auto& u : r.unmodelled)
-    std::cout << fmt::format("  {:>8}  {} at {}\n", u.count, sim.events().name(u.event),
-                             sim.plant().state_name(u.state));
-}
-
 void run_simulate(const simulate_args& a) {
   automaton plant = build_plant(read_model(a.model));
   simulator sim(read_scenario(a.scenario_file), plant);
@@ -97,14 +80,14 @@ void run_simulate(const simulate_args& a) {
     j["model"] = a.model.string();
     j["seed"] = a.seed;
     j["convention"] = to_string(conv);
-    j["unmodelled_events"] = unmodelled_json(sim, r);
+    j["unmodelled_events"] = unmodelled_to_json(sim, r);
     j["seconds"] = r.seconds;
     if (a.trace) j["trace"] = a.trace->string();
     print_json(j);
     return;
   }
   std::cout << table_text(ev);
-  print_unmodelled(sim, r);
+  std::cout << unmodelled_text(sim, r);
   if (!a.common.quiet && isatty(STDERR_FILENO))
     std::cerr << fmt::format("musel: {} missions in {:.3f} s\n", a.missions, r.seconds);
   if (a.trace) std::cout << fmt::format("traces written to {}\n", a.trace->string());
@@ -219,7 +202,7 @@ void run_evaluate(const evaluate_args& a) {
     nlohmann::json rows = nlohmann::json::array();
     for (std::size_t i = 0; i < ev.rows.size(); ++i) {
       nlohmann::json row = statistics_to_json(ev.rows[i]);
-      row["unmodelled_events"] = unmodelled_json(sim, ev.runs[i]);
+      row["unmodelled_events"] = unmodelled_to_json(sim, ev.runs[i]);
       rows.push_back(row);
     }
     j["rows"] = rows;
@@ -229,7 +212,7 @@ void run_evaluate(const evaluate_args& a) {
     return;
   }
   std::cout << fmt::format("\nTable III ({} convention):\n", to_string(o.conv)) << table_text(ev);
-  for (const auto& r : ev.runs) print_unmodelled(sim, r);
+  for (const auto& r : ev.runs) std::cout << unmodelled_text(sim, r);
   if (!a.common.quiet && isatty(STDERR_FILENO))
     std::cerr << fmt::format("musel: {} contenders x {} missions in {:.3f} s\n", ev.rows.size(),
                              ev.missions, ev.seconds);

@@ -112,12 +112,7 @@ void run_robot(const robot_args& a) {
           m.dcm_lost ? "DCM lost" : to_string(m.outcome), m.duration, m.events.size(),
           m.final_battery,
           m.dcm_errors ? fmt::format(", {} refused by the DCM", m.dcm_errors) : std::string());
-    missions.push_back({{"index", m.index},
-                        {"outcome", m.dcm_lost ? "dcm_lost" : to_string(m.outcome)},
-                        {"duration", m.duration},
-                        {"final_battery", m.final_battery},
-                        {"events", m.events.size()},
-                        {"dcm_errors", m.dcm_errors}});
+    missions.push_back(arena_mission_summary_json(m));
   };
   bool first = true;
   auto connect = [&]() -> std::unique_ptr<dcm_link> {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "musel/error.hpp"
@@ -336,6 +337,12 @@ arena_mission arena_runner::run_mission(dcm_link& dcm, std::size_t index, std::u
   m.final_battery = loop.world.battery();
   m.distance = loop.world.odometry();
   return m;
+}
+
+nlohmann::json arena_mission_summary_json(const arena_mission& m) {
+  return {{"index", m.index},          {"outcome", m.dcm_lost ? "dcm_lost" : to_string(m.outcome)},
+          {"duration", m.duration},    {"final_battery", m.final_battery},
+          {"events", m.events.size()}, {"dcm_errors", m.dcm_errors}};
 }
 
 }  // namespace musel

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 
 #include "musel/error.hpp"
@@ -189,6 +190,25 @@ identification identify_by_simulation(const simulator& sim, std::size_t missions
   identify_options o = options;
   o.restart_each_line = false;
   return identify(sim.plant(), traces, o);
+}
+
+nlohmann::json unmodelled_to_json(const simulator& sim, const run_result& r) {
+  nlohmann::json un = nlohmann::json::array();
+  for (const auto& u : r.unmodelled)
+    un.push_back({{"state", sim.plant().state_name(u.state)},
+                  {"event", sim.events().name(u.event)},
+                  {"count", u.count}});
+  return un;
+}
+
+std::string unmodelled_text(const simulator& sim, const run_result& r) {
+  if (r.unmodelled.empty()) return {};
+  std::string out =
+      fmt::format("unmodelled events in run '{}' (the model's state stayed):\n", r.policy);
+  for (const auto& u : r.unmodelled)
+    out += fmt::format("  {:>8}  {} at {}\n", u.count, sim.events().name(u.event),
+                       sim.plant().state_name(u.state));
+  return out;
 }
 
 std::string table_text(const evaluation& ev) {

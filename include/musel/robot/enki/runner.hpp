@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -107,5 +108,9 @@ class arena_runner {
   arena_scenario scenario_;
   std::shared_ptr<const arena_map> map_;
 };
+
+/// A mission in a line of JSON: {"index", "outcome" ("dcm_lost" when the DCM went away),
+/// "duration", "final_battery", "events" (how many), "dcm_errors"}.
+nlohmann::json arena_mission_summary_json(const arena_mission& m);
 
 }  // namespace musel

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -82,6 +83,11 @@ evaluation evaluate_supervisors(const simulator& sim, const std::vector<contende
 ///     synthesis_result r = synthesize(id.plant);
 identification identify_by_simulation(const simulator& sim, std::size_t missions,
                                       std::uint64_t seed, const identify_options& options = {});
+
+/// A run's unmodelled events: [{"state", "event", "count"}], largest count first.
+nlohmann::json unmodelled_to_json(const simulator& sim, const run_result& r);
+/// The same for people (nothing when there are none).
+std::string unmodelled_text(const simulator& sim, const run_result& r);
 
 /// Table III as text: one column per contender (the lines of table3_lines()).
 std::string table_text(const evaluation& ev);
