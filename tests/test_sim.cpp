@@ -10,6 +10,7 @@
 
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
+#include "musel/robot/experiment/experiment.hpp"
 #include "musel/robot/scenario/scenario.hpp"
 #include "musel/robot/sim/evaluate.hpp"
 #include "musel/robot/sim/simulator.hpp"
@@ -362,3 +363,59 @@ TEST(Evaluation, ReplayedMissionsCountUnknownAndImpossibleEventsAsUnmodelled) {
 }
 
 }  // namespace
+
+// The experiment pipeline on the simulator gives, contender for contender, what the
+// simulator's own evaluation gives for the same supervisors (two paths to Table III).
+TEST(Experiment, ThePipelineEqualsTheSimulatorsEvaluationOfTheSameSupervisors) {
+  const simulator sim(robot_scenario(), robot_plant());
+  simulator_engine engine(sim);
+  experiment_options o;
+  o.costed_plant = costed_robot_plant();
+  o.specs = {{"S1", example_plant("robot/spec-s1.yaml")}};
+  o.evaluate_missions = 60;
+  o.seed = 11;
+  const experiment_result x = run_experiment(engine, o);
+  ASSERT_EQ(x.plan.contenders.size(), 4u);  // G, S1, S*, optimal, in that order
+  EXPECT_EQ(x.plan.contenders[0].key, "null");
+  EXPECT_EQ(x.plan.contenders[1].key, "S1");
+  EXPECT_EQ(x.plan.contenders[2].key, "S*");
+  EXPECT_EQ(x.plan.contenders[3].key, "optimal");
+  EXPECT_FALSE(x.plan.id);  // the costs were given
+  EXPECT_EQ(x.plan.contenders[1].states, x.plan.supcon[0].supervisor.num_states());
+
+  const automaton& costed = *o.costed_plant;
+  const synthesis_result opt = synthesize(costed);
+  const evaluation by_hand = evaluate_supervisors(
+      sim,
+      {null_contender(costed),
+       supervisor_contender(sim, costed, supervisor{x.plan.supcon[0].supervisor}, "S1"),
+       supervisor_contender(sim, costed, supervisor{opt.policy}, "optimal")},
+      {.missions = 60, .seed = 11});
+  for (const auto& [i, j] : {std::pair{0, 0}, std::pair{1, 1}, std::pair{3, 2}}) {
+    EXPECT_EQ(x.ev.rows[i].cumulative, by_hand.rows[j].cumulative) << by_hand.rows[j].name;
+    EXPECT_EQ(x.ev.rows[i].events, by_hand.rows[j].events) << by_hand.rows[j].name;
+    EXPECT_EQ(x.ev.rows[i].mu_initial, by_hand.rows[j].mu_initial) << by_hand.rows[j].name;
+  }
+  EXPECT_NEAR(*x.ev.rows[3].mu_initial, opt.mu[costed.initial()], 1e-12);
+}
+
+TEST(Experiment, AnEmptySupconSupervisorIsAnErrorNamingTheSpecification) {
+  const simulator sim(robot_scenario(), robot_plant());
+  simulator_engine engine(sim);
+  experiment_options o;
+  o.costed_plant = costed_robot_plant();
+  // A specification without a marked state: no nonblocking supervisor exists.
+  o.specs = {{"never", build_plant(parse_model_yaml(
+                           "musel: 1\nname: never\nevents:\n  - {name: start_mission}\n"
+                           "automata:\n  - name: never\n    initial: s\n    states:\n"
+                           "      - {name: s}\n    transitions:\n      - [s, start_mission, s]\n",
+                           "never.yaml"))}};
+  try {
+    plan_experiment(engine, o);
+    FAIL() << "no error";
+  } catch (const model_error& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "never: the supremal controllable sublanguage of the specification is empty (no "
+              "supervisor meets it)");
+  }
+}
