@@ -5,6 +5,7 @@ Every source folder belongs to one layer; a file may include its own folder and 
 a lower layer, never a folder of its own layer or a higher one. Run from anywhere:
 
     scripts/check_layers.py            # checks the tree this script is in
+    scripts/check_layers.py --root DIR # checks another tree laid out the same way
     scripts/check_layers.py --list     # prints the layers
 
 Exit 0 when every include is allowed, 1 with one line per violation otherwise
@@ -79,15 +80,18 @@ def folder_of_file(root: pathlib.Path, path: pathlib.Path):
 
 def main(argv):
     root = pathlib.Path(__file__).resolve().parent.parent
-    if argv[1:] == ["--list"]:
+    args = argv[1:]
+    if args == ["--list"]:
         for i, layer in enumerate(LAYERS):
             print(f"{i:2}  {' '.join(layer)}")
         return 0
-    if argv[1:]:
+    if len(args) == 2 and args[0] == "--root" and pathlib.Path(args[1]).is_dir():
+        root = pathlib.Path(args[1]).resolve()
+    elif args:
         print(__doc__.strip(), file=sys.stderr)
         return 2
-    files = sorted(p for d in ("include", "src", "tools") for p in (root / d).rglob("*")
-                   if p.suffix in {".hpp", ".cpp", ".h"})
+    files = sorted(p for d in ("include", "src", "tools") if (root / d).is_dir()
+                   for p in (root / d).rglob("*") if p.suffix in {".hpp", ".cpp", ".h"})
     problems = []
     for path in files:
         folder = folder_of_file(root, path)

@@ -72,6 +72,19 @@ add_test(NAME readme_sample
 # The include layering of docs/architecture.md (scripts/check_layers.py).
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME include_layering COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py)
+# ... and the check itself refuses an upward and a sideways include and accepts a clean tree
+# (tests/data/layers/).
+foreach(tree upward sideways clean)
+  add_test(NAME include_layering_check_${tree}
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py
+                   --root ${CMAKE_CURRENT_SOURCE_DIR}/data/layers/${tree})
+endforeach()
+set_tests_properties(include_layering_check_upward PROPERTIES PASS_REGULAR_EXPRESSION
+  "src/automaton/automaton.cpp:3: folder 'automaton' \\(layer 2\\) includes 'musel/dcm/server.hpp' of folder 'dcm' \\(layer 8\\): upward")
+set_tests_properties(include_layering_check_sideways PROPERTIES PASS_REGULAR_EXPRESSION
+  "includes 'musel/supcon/supcon.hpp' of folder 'supcon' \\(layer 3\\): sideways")
+set_tests_properties(include_layering_check_clean PROPERTIES PASS_REGULAR_EXPRESSION
+  "every include goes down the layers")
 
 # The tests of the paper's application (musel::robot).
 if(MUSEL_BUILD_ROBOT)

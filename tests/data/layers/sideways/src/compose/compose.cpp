@@ -1,0 +1,2 @@
+// compose and supcon share a layer: a sideways include is refused.
+#include "musel/supcon/supcon.hpp"

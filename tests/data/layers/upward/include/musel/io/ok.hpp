@@ -1,0 +1,2 @@
+// io may include synth: allowed.
+#include "musel/synth/supervisor.hpp"
