@@ -20,6 +20,7 @@ set(MUSEL_SOURCES
   src/policy/policy.cpp
   src/identify/traces.cpp
   src/identify/identify.cpp
+  src/identify/online.cpp
   src/learn/qlearning.cpp
   src/io/model_yaml.cpp
   src/io/costs_csv.cpp

@@ -62,6 +62,7 @@ endif()
 musel_add_test(test_generate test_generate.cpp)
 musel_add_test(test_dcm test_dcm.cpp)
 musel_add_test(test_util test_util.cpp)
+musel_add_test(test_online test_online.cpp)
 
 # The README's sample output is the golden one.
 add_test(NAME readme_sample
