@@ -8,7 +8,9 @@ function(musel_add_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE musel::musel GTest::gtest GTest::gtest_main
                                         nlohmann_json::nlohmann_json fmt::fmt)
-  target_compile_options(${name} PRIVATE ${MUSEL_WARNINGS})
+  # Tests name only the options they set ({.port = 0}): C++20's designated initializers, which
+  # GCC's -Wextra would flag member by member.
+  target_compile_options(${name} PRIVATE ${MUSEL_WARNINGS} -Wno-missing-field-initializers)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     MUSEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -557,7 +557,7 @@ TEST(DcmTcp, MalformedLinesNeverCloseTheConnection) {
   srv.start();
   tcp_link link("127.0.0.1", srv.port(), quick());
   link.reset(2);
-  for (const std::string line :
+  for (const std::string& line :
        {std::string("garbage"), std::string(""), std::string("[]"), std::string("{}"),
         std::string("{\"type\":\"event\",\"event\":\"\xc3\x28\"}"),
         std::string(R"({"type":"event","event":"nope"})"), std::string(R"({"type":42})")}) {

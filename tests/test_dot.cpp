@@ -99,5 +99,7 @@ TEST(Dot, EmptyAutomaton) {
   automaton g;
   const std::string text = to_dot(g);
   EXPECT_FALSE(has(text, "__start"));
-  if (have_dot()) EXPECT_TRUE(dot_accepts(text, "empty"));
+  if (have_dot()) {
+    EXPECT_TRUE(dot_accepts(text, "empty"));
+  }
 }

@@ -126,7 +126,9 @@ TEST(EnkiWorld, SupplyCompletesAfterItsTimeInContact) {
   while (!w.supply_finished() && !w.supply_failed() && w.time() < 60.0) {
     w.step();
     if (first_contact < 0 && w.supply_contact_time() > 0) first_contact = w.time();
-    if (first_contact >= 0) EXPECT_LE(w.gap(arena_object::blue), s.supply.contact);
+    if (first_contact >= 0) {
+      EXPECT_LE(w.gap(arena_object::blue), s.supply.contact);
+    }
   }
   ASSERT_TRUE(w.supply_finished());
   EXPECT_GT(first_contact, 0.0);

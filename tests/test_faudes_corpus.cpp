@@ -117,11 +117,18 @@ void expect_figures(const automaton& g, const json& fig, const std::string& what
   SCOPED_TRACE(what);
   EXPECT_EQ(g.num_states(), fig["states"].get<std::size_t>());
   EXPECT_EQ(g.num_transitions(), fig["transitions"].get<std::size_t>());
-  if (fig.contains("events")) EXPECT_EQ(g.alphabet().size(), fig["events"].get<std::size_t>());
-  if (fig.contains("initial"))
+  if (fig.contains("events")) {
+    EXPECT_EQ(g.alphabet().size(), fig["events"].get<std::size_t>());
+  }
+  if (fig.contains("initial")) {
     EXPECT_EQ(g.initial() == no_state ? 0u : 1u, fig["initial"].get<std::size_t>());
-  if (fig.contains("marked")) EXPECT_EQ(g.num_marked(), fig["marked"].get<std::size_t>());
-  if (fig.contains("deterministic")) EXPECT_TRUE(fig["deterministic"].get<bool>());
+  }
+  if (fig.contains("marked")) {
+    EXPECT_EQ(g.num_marked(), fig["marked"].get<std::size_t>());
+  }
+  if (fig.contains("deterministic")) {
+    EXPECT_TRUE(fig["deterministic"].get<bool>());
+  }
 }
 
 std::array<std::string, 3> triple(const json& t) {

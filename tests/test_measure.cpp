@@ -120,8 +120,9 @@ class EverySolver : public ::testing::TestWithParam<solver_case> {
     EXPECT_LE(r.report.error_bound, 1e-12);
     EXPECT_LE(max_diff(r.mu, want), std::max(r.report.error_bound, 1e-15) * 1.01);
     EXPECT_NE(r.report.method, solver_method::automatic);
-    if (GetParam().method != solver_method::automatic)
+    if (GetParam().method != solver_method::automatic) {
       EXPECT_EQ(r.report.method, GetParam().method);
+    }
   }
 };
 

@@ -128,8 +128,9 @@ TEST(Paper, DifferentSeedsReachTheSameConclusions) {
     // and Q-learning's policy may tie or edge it in a few missions where they differ (the
     // allowance is 2% of the best).
     for (const auto& s : r.supervisors)
-      if (s.key == "null" || s.key == "S1" || s.key == "S2")
+      if (s.key == "null" || s.key == "S1" || s.key == "S2") {
         EXPECT_GT(opt_cum, s.stats.cumulative_performance()) << s.name;
+      }
     EXPECT_GE(opt_cum, 0.98 * best_cum);
     // Q-learning ends closer to μ* than it started and within 5%.
     EXPECT_LT(r.learning.curve.back().gap, r.learning.curve.front().gap);

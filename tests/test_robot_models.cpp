@@ -113,7 +113,9 @@ TEST_F(RobotModels, ChiOfTheComposedStates) {
   // A dead battery only ever comes with a stranded robot.
   for (state_id s = 0; s < plant().num_states(); ++s) {
     const auto p = parts_of(plant().state_name(s));
-    if (p[1] == "dead") EXPECT_EQ(p[0], "stranded");
+    if (p[1] == "dead") {
+      EXPECT_EQ(p[0], "stranded");
+    }
   }
 }
 
@@ -172,9 +174,15 @@ TEST_F(RobotModels, SupervisorS1SizeAndRules) {
       ++fights;
       EXPECT_EQ(p[1], "full");  // rule 1: no fight below a full battery
     }
-    if (p[1] == "low") EXPECT_TRUE(e != "ignore_anomaly" && e != "search");  // rule 2
-    if (p[2] == "faulty") EXPECT_NE(e, "proceed_to_supply");                 // rule 3
-    if (p[2] == "faulty" && p[0].rfind("supply_alert", 0) == 0) EXPECT_NE(e, "ignore_anomaly");
+    if (p[1] == "low") {
+      EXPECT_TRUE(e != "ignore_anomaly" && e != "search");
+    }  // rule 2
+    if (p[2] == "faulty") {
+      EXPECT_NE(e, "proceed_to_supply");
+    }  // rule 3
+    if (p[2] == "faulty" && p[0].rfind("supply_alert", 0) == 0) {
+      EXPECT_NE(e, "ignore_anomaly");
+    }
     ignores += e == "ignore_anomaly";
   }
   EXPECT_GT(fights, 0u);
@@ -189,7 +197,9 @@ TEST_F(RobotModels, SupervisorS2SizeAndRules) {
   expect_controllable_supervisor(plant(), s2);
   for (const auto& [p, e] : enabled_decisions(plant(), s2)) {
     const bool trouble = p[1] != "full" || p[2] == "faulty";
-    if (trouble) EXPECT_TRUE(e != "ignore_anomaly" && e != "search") << p[0] << " " << e;
+    if (trouble) {
+      EXPECT_TRUE(e != "ignore_anomaly" && e != "search") << p[0] << " " << e;
+    }
   }
 }
 

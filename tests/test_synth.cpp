@@ -453,7 +453,9 @@ TEST(Synthesis, BruteForceOnRandomPlants) {
         for (std::size_t k = single ? 2 : 1; k < history.size(); ++k)
           for (state_id s = 0; s < n; ++s) EXPECT_GE(history[k][s], history[k - 1][s] - 1e-10);
         EXPECT_LE(r.iterations.size(), bf->supervisors + 1);
-        if (c == convention::selfloop && !single) EXPECT_LE(r.iterations.size(), n + 1);
+        if (c == convention::selfloop && !single) {
+          EXPECT_LE(r.iterations.size(), n + 1);
+        }
         auto& mx = c == convention::redistribute ? max_iters_redistribute : max_iters_selfloop;
         mx = std::max(mx, r.iterations.size());
         // μ is the μ of the closed loop that apply() writes.

@@ -67,16 +67,6 @@ void run_synthesize(const synthesize_args& a) {
 
   const state_id q0 = plant.initial();
   // States with controllable events, and the ones they leave enabled.
-  std::vector<std::pair<state_id, std::vector<std::string>>> enabled;
-  for (state_id s = 0; s < plant.num_states(); ++s) {
-    bool has = false;
-    for (const auto& t : plant.out(s)) has |= plant.events().controllable(t.event);
-    if (!has) continue;
-    std::vector<std::string> names;
-    for (event_id e : enabled_controllable(plant, r.policy, s))
-      names.push_back(plant.events().name(e));
-    enabled.emplace_back(s, std::move(names));
-  }
 
   if (a.common.json) {
     nlohmann::json j = synthesis_to_json(plant, r);
@@ -105,14 +95,16 @@ void run_synthesize(const synthesize_args& a) {
         r.iterations.size() == 1 ? "" : "s", r.certificate,
         r.certificate <= o.tolerance ? "within" : "ABOVE", o.tolerance);
     std::cout << "\npolicy (state: enabled controllable events)\n";
+    const std::vector<controlled_state> enabled = controlled_states(plant, r.policy);
     const std::size_t limit = 60;
     std::size_t width = 5;
     for (std::size_t i = 0; i < enabled.size() && i < limit; ++i)
-      width = std::max(width, plant.state_name(enabled[i].first).size());
+      width = std::max(width, plant.state_name(enabled[i].state).size());
     for (std::size_t i = 0; i < enabled.size() && i < limit; ++i) {
       std::string list;
-      for (const auto& e : enabled[i].second) list += (list.empty() ? "" : " ") + e;
-      std::cout << fmt::format("  {:<{}}  {}\n", plant.state_name(enabled[i].first), width,
+      for (event_id e : enabled[i].enabled)
+        list += (list.empty() ? "" : " ") + plant.events().name(e);
+      std::cout << fmt::format("  {:<{}}  {}\n", plant.state_name(enabled[i].state), width,
                                list.empty() ? "(none)" : list);
     }
     if (enabled.empty()) std::cout << "  (no state has controllable events)\n";

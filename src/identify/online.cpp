@@ -12,12 +12,9 @@
 namespace musel {
 
 online_estimator::online_estimator(const automaton& plant, double theta, std::size_t window)
-    : plant_(&plant),
-      theta_(theta),
-      window_(window),
-      visits_(plant.num_states(), 0),
-      all_(plant, theta) {
+    : plant_(&plant), theta_(theta), window_(window), all_(plant, theta) {
   if (window_ > 0) {
+    visits_.assign(plant.num_states(), 0);
     ring_.resize(plant.num_states());
     in_window_.assign(plant.num_transitions(), 0);
   }
@@ -48,31 +45,31 @@ std::optional<std::uint32_t> push(std::vector<std::uint32_t>& ring, std::size_t 
 }  // namespace
 
 void online_estimator::observe_transition(std::size_t t) {
+  if (window_ == 0) return all_.observe_transition(t);
   const state_id q = source(t);
-  all_.observe_transition(t);
-  if (window_ > 0) {
-    const std::size_t first = plant_->offsets()[q];
-    const auto o = static_cast<std::uint32_t>(t - first);
-    if (auto old = push(ring_[q], window_, visits_[q], o); old && *old < plant_->out(q).size())
-      --in_window_[first + *old];
-    ++in_window_[t];
-  }
+  const std::size_t first = plant_->offsets()[q];
+  const auto o = static_cast<std::uint32_t>(t - first);
+  if (auto old = push(ring_[q], window_, visits_[q], o); old && *old < plant_->out(q).size())
+    --in_window_[first + *old];
+  ++in_window_[t];
   ++visits_[q];
 }
 
 void online_estimator::observe_other(state_id q) {
-  all_.observe_other(q);
-  if (window_ > 0) {
-    const std::size_t first = plant_->offsets()[q];
-    const auto other = static_cast<std::uint32_t>(plant_->out(q).size());
-    if (auto old = push(ring_[q], window_, visits_[q], other); old && *old < other)
-      --in_window_[first + *old];
-  }
+  if (window_ == 0) return all_.observe_other(q);
+  const std::size_t first = plant_->offsets()[q];
+  const auto other = static_cast<std::uint32_t>(plant_->out(q).size());
+  if (auto old = push(ring_[q], window_, visits_[q], other); old && *old < other)
+    --in_window_[first + *old];
   ++visits_[q];
 }
 
+std::size_t online_estimator::visits(state_id q) const {
+  return window_ > 0 ? visits_[q] : all_.visits(q);
+}
+
 std::size_t online_estimator::recent_visits(state_id q) const {
-  return window_ > 0 ? ring_[q].size() : visits_[q];
+  return window_ > 0 ? ring_[q].size() : all_.visits(q);
 }
 
 double online_estimator::estimate(std::size_t t) const {
@@ -82,12 +79,14 @@ double online_estimator::estimate(std::size_t t) const {
 }
 
 std::vector<double> online_estimator::costs(unvisited_fallback fallback) const {
-  if (window_ == 0) return all_.costs(fallback);
-  std::vector<double> c = all_.costs(fallback);  // the fallback at unvisited states
+  // With a window, all_ has seen nothing: its costs are the fallback everywhere.
+  std::vector<double> c = all_.costs(fallback);
+  if (window_ == 0) return c;
   for (state_id q = 0; q < plant_->num_states(); ++q) {
-    if (visits_[q] == 0) continue;
+    const std::size_t n = ring_[q].size();
+    if (n == 0) continue;
     for (std::size_t t = plant_->offsets()[q]; t < plant_->offsets()[q + 1]; ++t)
-      c[t] = estimate(t);
+      c[t] = (1.0 - theta_) * static_cast<double>(in_window_[t]) / static_cast<double>(n);
   }
   return c;
 }

@@ -67,13 +67,10 @@ state_feedback parse_state_feedback_json(const automaton& plant, const std::stri
 nlohmann::ordered_json state_feedback_to_json(const automaton& plant, const state_feedback& f) {
   validate(plant, f);
   nlohmann::ordered_json enabled = nlohmann::ordered_json::object();
-  for (state_id s = 0; s < plant.num_states(); ++s) {
-    bool has = false;
-    for (const auto& t : plant.out(s)) has |= plant.events().controllable(t.event);
-    if (!has) continue;
+  for (const controlled_state& c : controlled_states(plant, f)) {
     nlohmann::ordered_json names = nlohmann::ordered_json::array();
-    for (event_id e : enabled_controllable(plant, f, s)) names.push_back(plant.events().name(e));
-    enabled[plant.state_name(s)] = std::move(names);
+    for (event_id e : c.enabled) names.push_back(plant.events().name(e));
+    enabled[plant.state_name(c.state)] = std::move(names);
   }
   nlohmann::ordered_json j;
   j["enabled"] = std::move(enabled);

@@ -85,6 +85,16 @@ std::vector<event_id> enabled_controllable(const automaton& plant, const state_f
   return out;
 }
 
+std::vector<controlled_state> controlled_states(const automaton& plant, const state_feedback& f) {
+  std::vector<controlled_state> out;
+  for (state_id s = 0; s < plant.num_states(); ++s) {
+    bool has = false;
+    for (const auto& t : plant.out(s)) has |= plant.events().controllable(t.event);
+    if (has) out.push_back({s, enabled_controllable(plant, f, s)});
+  }
+  return out;
+}
+
 state_feedback state_feedback_from_names(
     const automaton& plant,
     const std::vector<std::pair<std::string, std::vector<std::string>>>& enabled) {

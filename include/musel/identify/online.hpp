@@ -30,7 +30,7 @@ class online_estimator {
   double theta() const noexcept { return theta_; }
   std::size_t window() const noexcept { return window_; }
   /// Every visit of q so far, and those the estimate rests on (at most the window).
-  std::size_t visits(state_id q) const { return visits_[q]; }
+  std::size_t visits(state_id q) const;
   std::size_t recent_visits(state_id q) const;
   /// The estimate of transition t (0 at an unvisited state).
   double estimate(std::size_t t) const;
@@ -42,10 +42,10 @@ class online_estimator {
   const automaton* plant_;
   double theta_;
   std::size_t window_;
-  std::vector<std::size_t> visits_;
-  cost_estimator all_;  // window 0
+  cost_estimator all_;  // window 0 only (with a window it sees nothing: the fallback)
   // window > 0: per state, a ring of the last outcomes (the transition's offset at its state,
   // or out_degree for "other"), and the counts of each transition among them.
+  std::vector<std::size_t> visits_;
   std::vector<std::vector<std::uint32_t>> ring_;
   std::vector<std::uint32_t> in_window_;
 };

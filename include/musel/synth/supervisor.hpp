@@ -53,6 +53,15 @@ void validate(const automaton& plant, const state_feedback& f);
 std::vector<event_id> enabled_controllable(const automaton& plant, const state_feedback& f,
                                            state_id s);
 
+/// A state where the plant has a controllable event, and the controllable events a feedback
+/// enables there (by ascending id): what a policy file lists.
+struct controlled_state {
+  state_id state;
+  std::vector<event_id> enabled;
+};
+/// Every controlled state of `plant` under `f`, by ascending state id.
+std::vector<controlled_state> controlled_states(const automaton& plant, const state_feedback& f);
+
 /// A state feedback from names: for each listed state, exactly the listed controllable
 /// events stay enabled; states not listed keep every event. Throws model_error for unknown
 /// or repeated states, events not defined at the state, or uncontrollable events listed.

@@ -38,12 +38,20 @@ std::pair<std::size_t, std::size_t> contender_size(const automaton& costed_plant
   return accessible_size(apply(costed_plant, std::get<state_feedback>(*s), c).loop);
 }
 
-experiment_plan plan_experiment(mission_engine& engine, const experiment_options& o) {
-  // Stage names carry the engine for the test bed ("enki identification: ...").
+namespace {
+
+// A stage starting, named for engines other than the simulator ("enki identification: ...").
+void report_stage(const mission_engine& engine, const experiment_options& o,
+                  const std::string& stage) {
+  if (!o.on_progress) return;
   const std::string prefix = engine.name() == "simulator" ? "" : engine.name() + " ";
-  auto progress = [&](const std::string& stage) {
-    if (o.on_progress) o.on_progress(experiment_progress{prefix + stage, 0, 0});
-  };
+  o.on_progress(experiment_progress{prefix + stage, 0, 0});
+}
+
+}  // namespace
+
+experiment_plan plan_experiment(mission_engine& engine, const experiment_options& o) {
+  auto progress = [&](const std::string& stage) { report_stage(engine, o, stage); };
   if (!o.costed_plant && o.identify_missions == 0)
     throw model_error("the identification needs at least one mission");
   const automaton& plant = engine.plant();
@@ -121,9 +129,8 @@ evaluation evaluate_plan(mission_engine& engine, const experiment_plan& p,
     cs.push_back(c.contender);
     names += (names.empty() ? "" : ", ") + c.contender.name;
   }
-  if (o.on_progress && engine.name() == "simulator")
-    o.on_progress(experiment_progress{
-        fmt::format("evaluation: {} over {} missions", names, o.evaluate_missions), 0, 0});
+  report_stage(engine, o,
+               fmt::format("evaluation: {} over {} missions", names, o.evaluate_missions));
   evaluation_options eo;
   eo.missions = o.evaluate_missions;
   eo.seed = o.seed;
@@ -146,14 +153,11 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
     throw model_error(
         fmt::format("test bed: snapshot mission {} is not among the {} evaluation missions",
                     *o.snapshot_mission, o.evaluate_missions));
-  auto progress = [&](const std::string& stage, std::size_t done, std::size_t total) {
-    if (o.on_progress) o.on_progress(testbed_progress{stage, done, total});
-  };
   fleet_engine_options fo;
   fo.robots = o.robots;
   fo.supervisor_dir = o.supervisor_dir;
   fo.snapshot_mission = o.snapshot_mission;
-  fo.on_progress = [&](const testbed_progress& p) { progress(p.stage, p.done, p.total); };
+  fo.on_progress = o.on_progress;
   fleet_engine engine(world, plant, fo);
 
   experiment_options eo;
@@ -164,7 +168,7 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
   eo.evaluate_missions = o.evaluate_missions;
   eo.seed = o.seed;
   eo.threads = 1;
-  eo.on_progress = [&](const experiment_progress& p) { progress(p.stage, p.done, p.total); };
+  eo.on_progress = o.on_progress;
   experiment_result x = run_experiment(engine, eo);
 
   testbed_result r;

@@ -853,13 +853,13 @@ paper_result run_paper(const paper_options& o) {
   xo.threads = o.threads;
   xo.on_progress = [&](const experiment_progress& p) { progress(p.stage, p.done, p.total); };
   experiment_plan plan = plan_experiment(engine, xo);
-  r.id = *plan.id;
+  r.id = std::move(*plan.id);  // plan.costed is the plant with the costs from here on
   timed("identification", plan.identify_seconds);
   timed("supcon", plan.supcon_seconds);
   const double identify_seconds = plan.identify_seconds;
   const automaton& costed = plan.costed;
-  r.paper_rule = *plan.paper_rule;
-  r.optimal_rule = *plan.optimal_rule;
+  r.paper_rule = std::move(*plan.paper_rule);
+  r.optimal_rule = std::move(*plan.optimal_rule);
   t0 = clock_type::now();
   {
     // Q-learning's action space: exactly one controllable event per decision.

@@ -249,11 +249,11 @@ fleet_engine::fleet_engine(arena_scenario world, automaton plant, fleet_engine_o
 fleet_engine::~fleet_engine() = default;
 
 fleet_run fleet_engine::stage(const std::string& stage, std::uint16_t port, std::size_t missions,
-                              std::uint64_t seed) {
+                              std::uint64_t seed, bool announce) {
   auto progress = [&](std::size_t done, std::size_t total) {
     if (o_.on_progress) o_.on_progress(testbed_progress{stage, done, total});
   };
-  progress(0, 0);
+  if (announce) progress(0, 0);
   fleet_options fo;
   fo.port = port;
   fo.missions = missions;
@@ -270,8 +270,9 @@ identification fleet_engine::identify(std::size_t missions, std::uint64_t seed,
   c.decide = decide_mode::uniform;
   dcm_server server(std::move(c));
   server.start();
+  // The pipeline announces the identification; its missions' progress comes from here.
   fleet_run run = stage(fmt::format("enki identification: {} open-plant missions", missions),
-                        server.port(), missions, seed);
+                        server.port(), missions, seed, false);
   server.stop();
   identify_traces_ = fleet_traces(run);
   identification id = musel::identify(plant_, identify_traces_, options);
@@ -317,7 +318,7 @@ evaluation fleet_engine::evaluate(const std::vector<engine_contender>& contender
     }
     fleet_run run =
         stage(fmt::format("enki evaluation: {} over {} missions", e.name, options.missions),
-              server.port(), options.missions, options.seed);
+              server.port(), options.missions, options.seed, true);
     mission_statistics row =
         summarize_missions(plant_, world_.events, fleet_named_missions(run), e.name);
     row.mu_initial = e.sup ? closed_loop_mu_initial(costed_plant, *e.sup, e.conv)

@@ -20,12 +20,7 @@
 
 namespace musel {
 
-/// A stage of the pipeline starting (total 0) or `done` of `total` missions into it.
-struct experiment_progress {
-  std::string stage;
-  std::size_t done = 0;
-  std::size_t total = 0;
-};
+using experiment_progress = stage_progress;
 
 struct experiment_options {
   /// The plant with its event costs; none: the costs are identified from identify_missions

@@ -20,12 +20,7 @@
 
 namespace musel {
 
-/// A line of progress: a stage starting (total 0), or `done` of `total` within it.
-struct paper_progress {
-  std::string stage;
-  std::size_t done = 0;
-  std::size_t total = 0;
-};
+using paper_progress = stage_progress;
 
 /// The Q-learning settings of the paper run: qlearning_options' defaults with 20000 missions
 /// and a checkpoint every 100.

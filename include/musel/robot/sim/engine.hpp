@@ -13,6 +13,14 @@
 
 namespace musel {
 
+/// A stage of a long run starting (total 0), or `done` of `total` missions into it: the
+/// progress of engines, the experiment pipeline, the test bed and the paper's report alike.
+struct stage_progress {
+  std::string stage;
+  std::size_t done = 0;
+  std::size_t total = 0;
+};
+
 /// One contender of an experiment: a supervisor (none: the open plant) and its name.
 struct engine_contender {
   std::string name;               ///< its column in Table III ("G", "S1", "S*", ...)

@@ -99,12 +99,7 @@ robot_run run_robot(const arena_runner& runner,
                     const std::function<std::unique_ptr<dcm_link>()>& connect,
                     const robot_options& options);
 
-/// A stage of the test bed starting (total 0) or `done` of `total` missions into it.
-struct testbed_progress {
-  std::string stage;
-  std::size_t done = 0;
-  std::size_t total = 0;
-};
+using testbed_progress = stage_progress;
 
 struct testbed_stage {
   std::string stage;
@@ -162,8 +157,9 @@ class fleet_engine final : public mission_engine {
 
  private:
   class folder;
+  // One batch of missions, its progress reported as `stage` (its start too when `announce`).
   fleet_run stage(const std::string& stage, std::uint16_t port, std::size_t missions,
-                  std::uint64_t seed);
+                  std::uint64_t seed, bool announce);
   arena_scenario world_;
   automaton plant_;
   fleet_engine_options o_;
