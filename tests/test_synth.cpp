@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <functional>
 #include <optional>
+#include <random>
 #include <span>
 #include <string>
 #include <variant>
@@ -515,4 +516,209 @@ TEST(ClosedLoop, ReadSupervisorTellsPolicyFromModel) {
   closed_loop cl = apply(g, m, convention::redistribute);
   EXPECT_TRUE(cl.disabled.empty());
   EXPECT_NEAR(measure(cl.loop).mu[cl.loop.initial()], -2.0 / 11, 1e-12);
+}
+
+// Warm-started synthesis (synthesis_options::initial_policy): the same optimum from any start
+// that fits the plant, in no more evaluations than from the plant when the start is near it.
+namespace {
+
+// The plants of the warm-start tests: the costed robot and 20 seeded random plants.
+struct named_plant {
+  std::string name;
+  automaton g;
+};
+std::vector<named_plant> warm_start_plants() {
+  std::vector<named_plant> out;
+  out.push_back({"robot", costed_robot_plant()});
+  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+    const std::size_t n = 6 + seed % 7;  // 6..12 states
+    out.push_back({"random " + std::to_string(seed),
+                   random_plant(n, 5, 3, 0.5 + 0.05 * static_cast<double>(seed % 5), 100 + seed)});
+  }
+  return out;
+}
+
+// g with every cost multiplied by a factor drawn uniformly in [1 − spread, 1 + spread], each
+// state's costs then rescaled to the state's old total T(q) (so the costs stay valid).
+automaton perturbed(const automaton& g, double spread, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  auto u = [&] { return static_cast<double>(rng() >> 11) * 0x1.0p-53; };
+  std::vector<double> c(g.costs().begin(), g.costs().end());
+  const auto off = g.offsets();
+  for (state_id s = 0; s < g.num_states(); ++s) {
+    double before = 0, after = 0;
+    for (auto i = off[s]; i < off[s + 1]; ++i) {
+      before += c[i];
+      c[i] *= 1.0 + spread * (2.0 * u() - 1.0);
+      after += c[i];
+    }
+    if (after > 0)
+      for (auto i = off[s]; i < off[s + 1]; ++i) c[i] *= before / after;
+  }
+  automaton h = g;
+  h.set_costs(std::move(c));
+  return h;
+}
+
+// The three action spaces of `optimal` under a convention.
+std::vector<synthesis_options> warm_start_variants() {
+  std::vector<synthesis_options> out;
+  for (convention c : {convention::redistribute, convention::selfloop})
+    for (int variant = 0; variant < 3; ++variant) {
+      synthesis_options o = with(synthesis_rule::optimal, c, variant == 1);
+      o.allow_deadlock = variant == 2;
+      out.push_back(o);
+    }
+  return out;
+}
+
+std::string describe(const synthesis_options& o) {
+  return to_string(o.conv) + (o.single ? " single" : "") +
+         (o.allow_deadlock ? " allow-deadlock" : "");
+}
+
+// The warm result is the cold one's optimum: the same policy, or (ties between actions) μ
+// equal within 1e-9 everywhere and a certificate within the tolerance. No warning either.
+void expect_same_optimum(const synthesis_result& warm, const synthesis_result& cold,
+                         const synthesis_options& o) {
+  EXPECT_TRUE(warm.converged);
+  EXPECT_TRUE(warm.warm_started);
+  EXPECT_TRUE(warm.warnings.empty()) << warm.warnings.front();
+  EXPECT_LE(warm.certificate, o.tolerance);
+  if (warm.policy == cold.policy) return;
+  ASSERT_EQ(warm.mu.size(), cold.mu.size());
+  for (std::size_t s = 0; s < warm.mu.size(); ++s)
+    EXPECT_NEAR(warm.mu[s], cold.mu[s], 1e-9) << "state " << s;
+}
+
+}  // namespace
+
+TEST(WarmStart, FromTheOptimumTakesNoStep) {
+  std::size_t cases = 0;
+  for (const auto& [name, g] : warm_start_plants())
+    for (synthesis_options o : warm_start_variants()) {
+      SCOPED_TRACE(name + " " + describe(o));
+      const synthesis_result cold = synthesize(g, o);
+      ASSERT_TRUE(cold.converged);
+      o.initial_policy = cold.policy;
+      const synthesis_result warm = synthesize(g, o);
+      EXPECT_EQ(warm.iterations.size(), 1u);
+      EXPECT_EQ(warm.policy, cold.policy);
+      expect_same_optimum(warm, cold, o);
+      // Row 0 is the start policy's evaluation: the optimum's μ.
+      EXPECT_NEAR(warm.iterations[0].mu_initial, cold.mu[g.initial()], 1e-9);
+      ++cases;
+    }
+  EXPECT_EQ(cases, 21u * 6u);
+}
+
+TEST(WarmStart, FromTheOptimumOfPerturbedCosts) {
+  std::size_t cases = 0, fewer = 0, cold_evals = 0, warm_evals = 0;
+  for (const auto& [name, g] : warm_start_plants())
+    for (synthesis_options o : warm_start_variants()) {
+      SCOPED_TRACE(name + " " + describe(o));
+      const automaton moved = perturbed(g, 0.2, 7 + cases);
+      const synthesis_result before = synthesize(moved, o);  // the optimum of the old costs
+      const synthesis_result cold = synthesize(g, o);
+      o.initial_policy = before.policy;
+      const synthesis_result warm = synthesize(g, o);
+      expect_same_optimum(warm, cold, o);
+      EXPECT_LE(warm.iterations.size(), cold.iterations.size());
+      fewer += warm.iterations.size() < cold.iterations.size();
+      cold_evals += cold.iterations.size();
+      warm_evals += warm.iterations.size();
+      ++cases;
+    }
+  std::printf(
+      "warm start from the optimum of costs perturbed by up to 20 %%: %zu cases, %zu "
+      "policy evaluations cold, %zu warm, fewer in %zu cases\n",
+      cases, cold_evals, warm_evals, fewer);
+  EXPECT_LT(warm_evals, cold_evals);
+}
+
+TEST(WarmStart, FromThePermissivePolicyIsTheColdRun) {
+  for (const auto& [name, g] : warm_start_plants())
+    for (synthesis_options o : warm_start_variants()) {
+      SCOPED_TRACE(name + " " + describe(o));
+      const synthesis_result cold = synthesize(g, o);
+      o.initial_policy = permissive(g);
+      const synthesis_result warm = synthesize(g, o);
+      EXPECT_EQ(warm.policy, cold.policy);
+      EXPECT_EQ(warm.iterations.size(), cold.iterations.size());
+      ASSERT_EQ(warm.mu.size(), cold.mu.size());
+      for (std::size_t s = 0; s < warm.mu.size(); ++s) EXPECT_EQ(warm.mu[s], cold.mu[s]);
+      EXPECT_EQ(warm.warnings, cold.warnings);
+    }
+}
+
+// A start outside the action space: every controllable event disabled (a deadlock wherever a
+// state has no uncontrollable event) without allow_deadlock, or the plant under single. The
+// first step may lose μ there; that is no monotonicity warning, and the end is the optimum.
+TEST(WarmStart, OutsideTheActionSpaceStillEndsAtTheOptimum) {
+  std::size_t outside = 0;
+  for (const auto& [name, g] : warm_start_plants())
+    for (synthesis_options o : warm_start_variants()) {
+      SCOPED_TRACE(name + " " + describe(o));
+      const synthesis_result cold = synthesize(g, o);
+      state_feedback none = permissive(g);
+      for (std::size_t i = 0; i < g.num_transitions(); ++i)
+        if (g.events().controllable(g.transitions()[i].event)) none.enabled[i] = false;
+      o.initial_policy = none;
+      std::vector<std::vector<double>> history;
+      o.on_iteration = [&](const synthesis_iteration&, std::span<const double> mu) {
+        history.emplace_back(mu.begin(), mu.end());
+      };
+      const synthesis_result warm = synthesize(g, o);
+      expect_same_optimum(warm, cold, o);
+      for (std::size_t k = 2; k < history.size(); ++k)
+        for (std::size_t s = 0; s < g.num_states(); ++s) {
+          EXPECT_GE(history[k][s], history[k - 1][s] - 1e-10);
+        }
+      if (history.size() > 1 && warm.iterations[1].largest_decrease > 1e-9) ++outside;
+    }
+  // The case the warning logic must tolerate does occur: some first step loses.
+  EXPECT_GT(outside, 0u);
+}
+
+TEST(WarmStart, TheStartMustFitThePlant) {
+  const automaton g = costed_robot_plant();
+  synthesis_options o;
+  state_feedback short_one = permissive(g);
+  short_one.enabled.pop_back();
+  o.initial_policy = short_one;
+  EXPECT_EQ(message_of<model_error>([&] { synthesize(g, o); }),
+            "the initial policy does not fit the plant: state feedback has " +
+                std::to_string(g.num_transitions() - 1) + " flags for a plant with " +
+                std::to_string(g.num_transitions()) + " transitions");
+  // The paper's rule ignores the start, but a start that does not fit is still an error.
+  o.rule = synthesis_rule::paper;
+  EXPECT_NE(message_of<model_error>([&] { synthesize(g, o); }).find("does not fit"),
+            std::string::npos);
+
+  o.rule = synthesis_rule::optimal;
+  state_feedback bad = permissive(g);
+  std::size_t unc = automaton::npos;
+  for (std::size_t i = 0; i < g.num_transitions() && unc == automaton::npos; ++i)
+    if (!g.events().controllable(g.transitions()[i].event)) unc = i;
+  ASSERT_NE(unc, automaton::npos);
+  bad.enabled[unc] = false;
+  o.initial_policy = bad;
+  state_id at = 0;
+  while (g.offsets()[at + 1] <= unc) ++at;
+  EXPECT_EQ(message_of<model_error>([&] { synthesize(g, o); }),
+            "the initial policy does not fit the plant: the supervisor disables the "
+            "uncontrollable event '" +
+                g.events().name(g.transitions()[unc].event) + "' at state '" + g.state_name(at) +
+                "'");
+}
+
+TEST(WarmStart, ThePaperRuleIgnoresTheStart) {
+  const automaton g = costed_robot_plant();
+  synthesis_options o = with(synthesis_rule::paper, convention::redistribute);
+  const synthesis_result plain = synthesize(g, o);
+  o.initial_policy = synthesize(g).policy;
+  const synthesis_result with_start = synthesize(g, o);
+  EXPECT_FALSE(with_start.warm_started);
+  EXPECT_EQ(with_start.policy, plain.policy);
+  EXPECT_EQ(with_start.iterations.size(), plain.iterations.size());
 }

@@ -426,7 +426,25 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
   const state_id q0 = plant.initial();
   const double nan = std::numeric_limits<double>::quiet_NaN();
 
+  if (options.initial_policy) {
+    try {
+      validate(plant, *options.initial_policy);
+    } catch (const model_error& e) {
+      throw model_error(fmt::format("the initial policy does not fit the plant: {}", e.what()));
+    }
+  }
+  r.warm_started = !paper && options.initial_policy.has_value();
   flags policy(plant.num_transitions(), 1);
+  if (r.warm_started)
+    std::copy(options.initial_policy->enabled.begin(), options.initial_policy->enabled.end(),
+              policy.begin());
+  // Whether the start lies outside the action space of `optimal` (the plant under single, say,
+  // or a warm start with a deadlock): then the first step may lose, and policy iteration is
+  // monotone from k = 1 on only.
+  bool start_outside = false;
+  if (!paper)
+    for (state_id s = 0; s < plant.num_states() && !start_outside; ++s)
+      start_outside = dp.has_controllable[s] && !dp.feasible(s, policy);
   auto t0 = std::chrono::steady_clock::now();
   measure_result m = ev.run(policy, {}, eval_options);
   synthesis_iteration row0;
@@ -492,9 +510,9 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
 
   double worst_decrease = 0.0;
   std::size_t worst_at = 0;
-  // With --single the plant (k = 0) lies outside the action space, so the first step may
-  // lose; policy iteration is monotone from k = 1 on.
-  const std::size_t first_checked = !paper && options.single ? 2 : 1;
+  // When the start (k = 0) lies outside the action space (the plant with --single, or a warm
+  // start outside it), the first step may lose; policy iteration is monotone from k = 1 on.
+  const std::size_t first_checked = start_outside ? 2 : 1;
   for (const auto& row : r.iterations)
     if (row.k >= first_checked && row.largest_decrease > worst_decrease) {
       worst_decrease = row.largest_decrease;

@@ -3,6 +3,7 @@
 /// published, and exact policy iteration on the induced decision process.
 #include <cstddef>
 #include <functional>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -47,11 +48,20 @@ struct synthesis_options {
     m.tolerance = 1e-10;
     return m;
   }();
+  /// Policy iteration starts from this policy instead of the plant (rule optimal only; the paper's
+  /// rule starts from the plant by definition and ignores it). It must fit the plant (validate()):
+  /// synthesize throws model_error otherwise, whatever the rule. The result is the same optimum;
+  /// fewer evaluations when the start is near it (an adaptive DCM re-synthesising after the
+  /// costs moved a little). The start may lie outside the action space (a deadlock without
+  /// allow_deadlock, several controllable events under single): the first improvement step then
+  /// moves every such state into it, and may lose μ on the way, as the plant does under single.
+  std::optional<state_feedback> initial_policy;
   /// Called after every evaluation with its row and μᵏ (for progress and tests).
   std::function<void(const synthesis_iteration&, std::span<const double>)> on_iteration;
 };
 
-/// One policy evaluation: k = 0 is the plant with everything enabled.
+/// One policy evaluation: k = 0 is the start policy (the plant with everything enabled, or
+/// synthesis_options::initial_policy under rule optimal).
 struct synthesis_iteration {
   std::size_t k = 0;
   double mu_initial = 0.0;        ///< μᵏ at the initial state
@@ -68,6 +78,8 @@ struct synthesis_result {
   convention conv = convention::redistribute;
   bool single = false;
   bool allow_deadlock = false;
+  /// True when policy iteration started from synthesis_options::initial_policy.
+  bool warm_started = false;
   std::vector<synthesis_iteration> iterations;
   /// μ of the final policy for every plant state.
   std::vector<double> mu;
@@ -85,7 +97,7 @@ struct synthesis_result {
 
 /// Synthesises a supervisor for `plant` (with valid event costs) by the chosen rule and
 /// convention. A plant without controllable events gives the permissive supervisor after one
-/// evaluation. Throws model_error for invalid costs.
+/// evaluation. Throws model_error for invalid costs or an initial_policy that does not fit.
 ///
 ///     synthesis_result r = synthesize(g);                     // optimal, redistribute
 ///     closed_loop cl = apply(g, r.policy, r.conv);
