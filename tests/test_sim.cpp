@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -418,4 +420,164 @@ TEST(Experiment, AnEmptySupconSupervisorIsAnErrorNamingTheSpecification) {
               "never: the supremal controllable sublanguage of the specification is empty (no "
               "supervisor meets it)");
   }
+}
+
+// A scenario with a change (docs/scenario-format.md, "change"): missions before it are those of
+// the scenario as written, bit for bit; from after_mission on the world is changed(scenario).
+namespace {
+
+scenario drift_scenario() {
+  return read_scenario(robot_file("scenario-drift.yaml"));
+}
+
+void expect_same_mission(const mission_result& a, const mission_result& b) {
+  EXPECT_EQ(a.index, b.index);
+  EXPECT_EQ(a.outcome, b.outcome);
+  EXPECT_EQ(a.duration, b.duration);  // bit for bit
+  EXPECT_EQ(a.final_battery, b.final_battery);
+  EXPECT_EQ(a.events, b.events);
+  EXPECT_EQ(a.states, b.states);
+  EXPECT_EQ(a.modelled, b.modelled);
+  EXPECT_EQ(a.performance, b.performance);
+  EXPECT_EQ(a.decisions, b.decisions);
+}
+
+}  // namespace
+
+TEST(ScenarioChange, TheShippedDriftScenarioReadsAndChanges) {
+  const scenario s = drift_scenario();
+  const scenario plain = robot_scenario();
+  ASSERT_TRUE(s.change.has_value());
+  EXPECT_EQ(s.change->after_mission, 600u);
+  const std::vector<std::pair<std::string, double>> scale = {{"enemy_rate", 3.0},
+                                                             {"gripper_fault_rate", 4.0}};
+  EXPECT_EQ(s.change->scale, scale);
+  EXPECT_EQ(s.enemy_rate, plain.enemy_rate);  // before the change: the shipped scenario
+  EXPECT_EQ(s.gripper_fault_rate, plain.gripper_fault_rate);
+  const scenario after = changed(s);
+  EXPECT_FALSE(after.change.has_value());
+  EXPECT_DOUBLE_EQ(after.enemy_rate, 3 * plain.enemy_rate);
+  EXPECT_DOUBLE_EQ(after.gripper_fault_rate, 4 * plain.gripper_fault_rate);
+  EXPECT_EQ(after.blue_unit_rate, plain.blue_unit_rate);
+  EXPECT_EQ(after.supply_success, plain.supply_success);
+  EXPECT_FALSE(changed(plain).change.has_value());  // no change: the scenario as it is
+  EXPECT_EQ(changed(plain).enemy_rate, plain.enemy_rate);
+  EXPECT_EQ(&at_mission(s, after, 599), &s);
+  EXPECT_EQ(&at_mission(s, after, 600), &after);
+}
+
+TEST(ScenarioChange, LocatedErrors) {
+  const std::string head = "musel-scenario: 1\nchange:\n";
+  EXPECT_EQ(expect_parse_error(head + "  after_mission: 5\n  scale: {enemy_rte: 3}\n"),
+            "s.yaml:4:11: unknown key 'enemy_rte' in 'change.scale' (did you mean "
+            "'enemy_rate'?)");
+  EXPECT_EQ(expect_parse_error(head + "  after_mision: 5\n"),
+            "s.yaml:3:3: unknown key 'after_mision' in 'change' (did you mean 'after_mission'?)");
+  EXPECT_EQ(expect_parse_error(head + "  after_mission: 0\n  scale: {enemy_rate: 3}\n"),
+            "s.yaml:3:18: change.after_mission must be >= 1");
+  EXPECT_EQ(expect_parse_error(head + "  after_mission: 5\n  scale: {enemy_rate: -1}\n"),
+            "s.yaml:4:23: change.scale.enemy_rate must be a factor > 0");
+  EXPECT_EQ(expect_parse_error(head + "  scale: {enemy_rate: 3}\n"),
+            "s.yaml:3:3: change needs after_mission (the first mission of the changed world)");
+  EXPECT_EQ(expect_parse_error(head + "  after_mission: 5\n"),
+            "s.yaml:3:3: change needs scale (the factors, e.g. {enemy_rate: 3})");
+  const std::string p =
+      expect_parse_error(head + "  after_mission: 5\n  scale: {supply_success: 2}\n");
+  EXPECT_NE(p.find("change.scale.supply_success: 0.9 x 2 = 1.8 is not a probability in [0, 1]"),
+            std::string::npos)
+      << p;
+}
+
+TEST(ScenarioChange, ValidateChecksAChangeMadeInCode) {
+  scenario s = robot_scenario();
+  s.change = scenario_change{.after_mission = 10, .scale = {{"enemy_rat", 2.0}}};
+  EXPECT_EQ(message_of<model_error>([&] { validate(s); }),
+            "scenario: change.scale: 'enemy_rat' is not a rate or probability of the scenario (did "
+            "you mean 'enemy_rate'?)");
+  s.change->scale = {{"enemy_rate", std::numeric_limits<double>::infinity()}};
+  EXPECT_NE(message_of<model_error>([&] { validate(s); }).find("finite factor > 0"),
+            std::string::npos);
+  s.change->scale = {{"enemy_rate", 2.0}, {"enemy_rate", 3.0}};
+  EXPECT_EQ(message_of<model_error>([&] { validate(s); }),
+            "scenario: change.scale names 'enemy_rate' twice");
+  s.change->scale = {{"win_at_full", 1.5}};
+  EXPECT_NE(message_of<model_error>([&] { changed(s); }).find("is not a probability"),
+            std::string::npos);
+  EXPECT_THROW(simulator(s, robot_plant()), model_error);
+  s.change->scale = {{"enemy_rate", 2.0}};
+  s.change->after_mission = 0;
+  EXPECT_NE(message_of<model_error>([&] { validate(s); }).find("after_mission must be >= 1"),
+            std::string::npos);
+  for (const std::string& name : scalable_scenario_fields()) {
+    s.change = scenario_change{.after_mission = 1, .scale = {{name, 1.0}}};
+    EXPECT_NO_THROW(validate(s)) << name;
+  }
+}
+
+// Missions before the change are the unchanged scenario's, bit for bit; missions from it on are
+// those of changed(scenario) (from the same model state). After the change the enemy is met
+// about 3 times as often: the encounters are independent exponential clocks in searching time,
+// so the expected number of finds of each kind is its rate times the expected searching time
+// whatever the policy, and the ratio (enemies found)/(units found) is 0.04/0.09 as written and
+// 0.12/0.09 after the change. With more than 2 000 finds of each kind on each side, each
+// measured ratio has a relative standard deviation of about 2.5 % and their quotient about
+// 3.5 % (less, for the common random numbers): the bounds (each ratio within 10 % of its
+// expected value, the quotient in [2.5, 3.6]) are about 4 and more than 5 standard deviations
+// away (and the run is seeded, so it is the same every time).
+TEST(ScenarioChange, TheSimulatorSwitchesWorldsAtTheChange) {
+  const automaton plant = robot_plant();
+  const simulator drift(drift_scenario(), plant);
+  const simulator plain(robot_scenario(), plant);
+  const simulator after(changed(drift_scenario()), plant);
+  EXPECT_EQ(&drift.world_at(599), &drift.world());
+  EXPECT_DOUBLE_EQ(drift.world_at(600).enemy_rate, 3 * drift.world().enemy_rate);
+  const std::size_t n = 3000, at = 600;
+  uniform_policy p1, p2, p3;
+  const run_result d = drift.run(p1, {.missions = n, .seed = 31});
+  const run_result u = plain.run(p2, {.missions = n, .seed = 31});
+  ASSERT_EQ(d.missions.size(), n);
+  for (std::size_t i = 0; i < at; ++i) {
+    SCOPED_TRACE(i);
+    expect_same_mission(d.missions[i], u.missions[i]);
+  }
+  std::size_t differ = 0;
+  for (std::size_t i = at; i < n; ++i) {
+    state_id des = d.missions[i - 1].states.back();
+    const mission_result m = after.run_mission(p3, i, 31, des);
+    SCOPED_TRACE(i);
+    expect_same_mission(d.missions[i], m);
+    differ += d.missions[i].events != u.missions[i].events;
+  }
+  EXPECT_GT(differ, (n - at) / 2);
+
+  const event_table& ev = drift.events();
+  const event_id enemy = *ev.find("find_enemy"), blue = *ev.find("find_blue_unit"),
+                 pink = *ev.find("find_pink_unit");
+  struct finds {
+    std::size_t enemies = 0, units = 0;
+    double ratio() const { return static_cast<double>(enemies) / static_cast<double>(units); }
+  };
+  auto count = [&](const run_result& r, std::size_t from, std::size_t to) {
+    finds f;
+    for (std::size_t i = from; i < to; ++i)
+      for (event_id e : r.missions[i].events) {
+        f.enemies += e == enemy;
+        f.units += e == blue || e == pink;
+      }
+    return f;
+  };
+  const finds before = count(u, 0, n);  // the scenario as written, all 3000 missions
+  const finds later = count(d, at, n);  // the changed world, missions 600..2999
+  const scenario& w = drift.world();
+  const double expected_before = w.enemy_rate / (w.blue_unit_rate + w.pink_unit_rate);
+  std::printf(
+      "enemies/units found: %zu/%zu = %.4f as written (expected %.4f), %zu/%zu = %.4f "
+      "after the change (expected %.4f); ratio %.3f (expected 3)\n",
+      before.enemies, before.units, before.ratio(), expected_before, later.enemies, later.units,
+      later.ratio(), 3 * expected_before, later.ratio() / before.ratio());
+  EXPECT_GT(std::min({before.enemies, before.units, later.enemies, later.units}), 2000u);
+  EXPECT_GE(later.ratio() / before.ratio(), 2.5);
+  EXPECT_LE(later.ratio() / before.ratio(), 3.6);
+  EXPECT_NEAR(before.ratio() / expected_before, 1.0, 0.1);
+  EXPECT_NEAR(later.ratio() / (3 * expected_before), 1.0, 0.1);
 }

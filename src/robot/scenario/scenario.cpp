@@ -64,9 +64,94 @@ void check_law(const duration_law& d, const char* what) {
         fmt::format("{}: the shape must be > 0, got {}", what, d.shape));
 }
 
+// A field a change may scale: where it is, and whether it must stay a probability.
+struct scalable_field {
+  const char* name;
+  double& (*get)(scenario&);
+  bool probability;
+};
+
+const std::vector<scalable_field>& scalable_fields() {
+  static const std::vector<scalable_field> fields = {
+      {"blue_unit_rate", [](scenario& s) -> double& { return s.blue_unit_rate; }, false},
+      {"pink_unit_rate", [](scenario& s) -> double& { return s.pink_unit_rate; }, false},
+      {"enemy_rate", [](scenario& s) -> double& { return s.enemy_rate; }, false},
+      {"supply_success", [](scenario& s) -> double& { return s.supply_success; }, true},
+      {"win_at_full", [](scenario& s) -> double& { return s.win_at_full; }, true},
+      {"win_at_empty", [](scenario& s) -> double& { return s.win_at_empty; }, true},
+      {"gripper_fault_rate", [](scenario& s) -> double& { return s.gripper_fault_rate; }, false},
+      {"drain_searching", [](scenario& s) -> double& { return s.drain[0]; }, false},
+      {"drain_supplying", [](scenario& s) -> double& { return s.drain[1]; }, false},
+      {"drain_fighting", [](scenario& s) -> double& { return s.drain[2]; }, false},
+      {"drain_returning", [](scenario& s) -> double& { return s.drain[3]; }, false},
+      {"drain_waiting", [](scenario& s) -> double& { return s.drain[4]; }, false},
+  };
+  return fields;
+}
+
+const scalable_field* find_scalable(const std::string& name) {
+  for (const auto& f : scalable_fields())
+    if (name == f.name) return &f;
+  return nullptr;
+}
+
+// Checks the change itself; changed() checks what it makes of the scenario.
+void check_change(const scenario_change& c) {
+  check(c.after_mission >= 1,
+        "change.after_mission must be >= 1 (mission 0 is the first; a change from the start is "
+        "just another scenario)");
+  for (std::size_t i = 0; i < c.scale.size(); ++i) {
+    const auto& [name, factor] = c.scale[i];
+    check(find_scalable(name) != nullptr,
+          fmt::format("change.scale: '{}' is not a rate or probability of the scenario{}", name,
+                      did_you_mean(name, scalable_scenario_fields())));
+    check(std::isfinite(factor) && factor > 0.0,
+          fmt::format("change.scale.{} must be a finite factor > 0, got {}", name, factor));
+    for (std::size_t j = 0; j < i; ++j)
+      check(c.scale[j].first != name, fmt::format("change.scale names '{}' twice", name));
+  }
+}
+
+void validate_fields(const scenario& s);
+
 }  // namespace
 
+const std::vector<std::string>& scalable_scenario_fields() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> out;
+    for (const auto& f : scalable_fields()) out.emplace_back(f.name);
+    return out;
+  }();
+  return names;
+}
+
+scenario changed(const scenario& s) {
+  scenario out = s;
+  out.change.reset();
+  if (!s.change) return out;
+  check_change(*s.change);
+  for (const auto& [name, factor] : s.change->scale) {
+    const scalable_field* f = find_scalable(name);
+    double& x = f->get(out);
+    const double before = x;
+    x *= factor;
+    if (f->probability)
+      check(x >= 0.0 && x <= 1.0,
+            fmt::format("change.scale.{}: {} x {} = {} is not a probability in [0, 1]", name,
+                        before, factor, x));
+  }
+  validate_fields(out);
+  return out;
+}
+
 void validate(const scenario& s) {
+  validate_fields(s);
+  if (s.change) changed(s);  // checks the change and the scenario it makes
+}
+
+namespace {
+
+void validate_fields(const scenario& s) {
   check_rate(s.blue_unit_rate, "search.blue_unit");
   check_rate(s.pink_unit_rate, "search.pink_unit");
   check_rate(s.enemy_rate, "search.enemy");
@@ -93,6 +178,8 @@ void validate(const scenario& s) {
         "mission.max_time must be > 0");
   check(s.max_mission_events > 0, "mission.max_events must be > 0");
 }
+
+}  // namespace
 
 namespace {
 
@@ -175,12 +262,45 @@ class scenario_reader : detail::yaml_fields {
                     s.max_mission_events = static_cast<std::size_t>(k);
                   }}});
           }},
-         {"events", [&](const YAML::Node& v) { read_scenario_events(*this, v, s.events); }}});
+         {"events", [&](const YAML::Node& v) { read_scenario_events(*this, v, s.events); }},
+         {"change", [&](const YAML::Node& v) { s.change = read_change(v); }}});
     check_document([&] { validate(s); });
     return s;
   }
 
  private:
+  // change: {after_mission: N, scale: {field: factor, ...}}; both keys are required.
+  scenario_change read_change(const YAML::Node& v) {
+    scenario_change c;
+    bool after = false;
+    bool scale = false;
+    map(v, "change",
+        {{"after_mission",
+          [&](const YAML::Node& n) {
+            const long long k = integer(n, "change.after_mission");
+            if (k < 1) fail(n, "change.after_mission must be >= 1");
+            c.after_mission = static_cast<std::size_t>(k);
+            after = true;
+          }},
+         {"scale", [&](const YAML::Node& n) {
+            std::vector<entry> fields;
+            for (const std::string& name : scalable_scenario_fields())
+              fields.push_back({name, [this, &c, name](const YAML::Node& f) {
+                                  const double x = number(f, "change.scale." + name);
+                                  if (x <= 0.0)
+                                    fail(f,
+                                         fmt::format("change.scale.{} must be a factor > 0", name));
+                                  c.scale.emplace_back(name, x);
+                                }});
+            map(n, "change.scale", fields);
+            if (c.scale.empty()) fail(n, "change.scale names no field to scale");
+            scale = true;
+          }}});
+    if (!after) fail(v, "change needs after_mission (the first mission of the changed world)");
+    if (!scale) fail(v, "change needs scale (the factors, e.g. {enemy_rate: 3})");
+    return c;
+  }
+
   handler law(duration_law& out, std::string what) {
     return [this, &out, what](const YAML::Node& n) {
       map(n, what,

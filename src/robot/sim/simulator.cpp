@@ -81,6 +81,7 @@ double gamma(std::mt19937_64& g, const duration_law& law) {
 simulator::simulator(scenario world, automaton plant)
     : world_(std::move(world)), plant_(std::move(plant)) {
   validate(world_);
+  after_ = changed(world_);
   if (plant_.initial() == no_state) throw model_error("simulator: the plant has no initial state");
   events_ = std::make_shared<event_table>(plant_.events());
   id_.resize(r_count);
@@ -103,7 +104,7 @@ simulator::simulator(scenario world, automaton plant)
 
 mission_result simulator::run_mission(decision_policy& p, std::size_t index, std::uint64_t seed,
                                       state_id& des) const {
-  const scenario& w = world_;
+  const scenario& w = world_at(index);
   std::mt19937_64 g_search(stream_seed(seed, index, s_search));
   std::mt19937_64 g_supply(stream_seed(seed, index, s_supply));
   std::mt19937_64 g_fight(stream_seed(seed, index, s_fight));

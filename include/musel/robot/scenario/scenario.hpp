@@ -2,8 +2,12 @@
 /// The mission scenario the robot simulator runs (docs/scenario-format.md): encounter rates,
 /// activity durations, a continuous battery drained per activity, gripper faults, the chance
 /// of winning a fight. It describes the world, never the model: no event costs appear here.
+#include <cstddef>
 #include <filesystem>
+#include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace musel {
 
@@ -43,6 +47,16 @@ struct scenario_events {
   std::string return_to_base = "return_to_base";
   std::string ignore_anomaly = "ignore_anomaly";
   std::string return_successfully = "return_successfully";
+};
+
+/// A change of the world during a run (docs/scenario-format.md, `change:`): missions
+/// 0 .. after_mission − 1 run the scenario as written, missions after_mission on run
+/// changed(scenario), whose rates and probabilities named in `scale` are multiplied by their
+/// factors. For a model whose costs drift under a fixed supervisor (on-line adaptation).
+struct scenario_change {
+  std::size_t after_mission = 0;  ///< ≥ 1
+  /// (field, factor > 0) in the file's order; a field is one of scalable_scenario_fields().
+  std::vector<std::pair<std::string, double>> scale;
 };
 
 /// A scenario. Times are in the scenario's time unit (minutes in the shipped one); the battery
@@ -89,13 +103,37 @@ struct scenario {
 
   scenario_events events;
 
+  /// None: the world stays as written for every mission.
+  std::optional<scenario_change> change;
+
   /// P(win) at battery level `level` (clamped to [0, 1]).
   double win_probability(double level) const;
 };
 
-/// Checks ranges (rates and probabilities, thresholds in order, positive means and shapes);
-/// throws model_error naming the field.
+/// Checks ranges (rates and probabilities, thresholds in order, positive means and shapes,
+/// and a change: after_mission ≥ 1, known fields named once, finite factors > 0, a valid
+/// changed scenario); throws model_error naming the field.
 void validate(const scenario& s);
+
+/// The fields a change may scale, by the names `change.scale` uses: the encounter rates
+/// (blue_unit_rate, pink_unit_rate, enemy_rate), the probabilities (supply_success,
+/// win_at_full, win_at_empty), gripper_fault_rate and the drains (drain_searching, ...,
+/// drain_waiting).
+const std::vector<std::string>& scalable_scenario_fields();
+
+/// The scenario after its change: every scaled field multiplied by its factor, `change`
+/// removed (a scenario without a change comes back as it is). Throws model_error when a field
+/// is unknown or a scaled probability leaves [0, 1] (naming the field, the value and the
+/// factor), or the changed scenario is otherwise invalid.
+///
+///     const scenario after = changed(read_scenario("examples/robot/scenario-drift.yaml"));
+scenario changed(const scenario& s);
+
+/// The world of mission `index`: `s` itself before its change (or without one), otherwise
+/// `after`, which is changed(s) (computed once by the caller).
+inline const scenario& at_mission(const scenario& s, const scenario& after, std::size_t index) {
+  return s.change && index >= s.change->after_mission ? after : s;
+}
 
 /// Parses a scenario (YAML, docs/scenario-format.md). Throws parse_error with
 /// file:line:column diagnostics for unknown keys (with a "did you mean" hint), wrong types and

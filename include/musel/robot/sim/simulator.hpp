@@ -53,7 +53,14 @@ class simulator final : public mission_environment {
   /// still reported (they are unmodelled wherever they happen).
   simulator(scenario world, automaton plant);
 
+  /// The scenario as given (with its change, if any).
   const scenario& world() const noexcept { return world_; }
+  /// The world mission `index` runs in: world() before its change (or without one),
+  /// changed(world()) from change->after_mission on. run() and run_mission() use it, so a run
+  /// (or a caller running missions in order) meets the change at that mission index.
+  const scenario& world_at(std::size_t index) const noexcept {
+    return at_mission(world_, after_, index);
+  }
   const automaton& plant() const noexcept override { return plant_; }
   /// The plant's event table, extended by any scenario event the plant lacks.
   const event_table& events() const noexcept { return *events_; }
@@ -68,6 +75,7 @@ class simulator final : public mission_environment {
 
  private:
   scenario world_;
+  scenario after_;  // changed(world_): the world from world_.change->after_mission on
   automaton plant_;
   std::shared_ptr<event_table> events_;
   std::vector<event_id> id_;  // scenario role -> event id (see simulator.cpp)
