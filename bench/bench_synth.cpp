@@ -9,13 +9,23 @@
 // transitions), solver_iters = solver iterations summed over all evaluations, first_iters =
 // those of the cold first solve, mu0 = μ at the initial state, certificate = the largest
 // one-step improvement left, changed1 = states changed by the first improvement.
+//
+// BM_robot_resynthesis (bench/README.md, "re-synthesis of the robot"): run from the repository
+// root (it reads examples/robot/plant.yaml and costs.csv). The DCM holds the optimum for costs
+// that differ from the shipped ones by a factor uniform in [1 − spread, 1 + spread] per
+// transition (each state's costs renormalised to its total), the costs then move to the shipped
+// ones, and synthesize() runs again: warm-started from the held optimum (warm = 1) or from the
+// plant (warm = 0). Counters: evals = policy evaluations, mu0, certificate, same = 1 when the
+// warm and the cold result have the same policy.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <random>
 
 #include "musel/generate/generate.hpp"
+#include "musel/io/model_file.hpp"
 #include "musel/synth/synthesize.hpp"
 
 namespace {
@@ -76,7 +86,63 @@ void BM_synthesize(benchmark::State& state) {
                                           : " NOT CERTIFIED"));
 }
 
+const automaton& robot() {
+  static const automaton g = [] {
+    automaton r = build_plant(read_model("examples/robot/plant.yaml"));
+    apply_costs(r, read_costs_csv("examples/robot/costs.csv"));
+    return r;
+  }();
+  return g;
+}
+
+automaton perturbed(const automaton& g, double spread, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::vector<double> c(g.costs().begin(), g.costs().end());
+  const auto off = g.offsets();
+  for (state_id s = 0; s < g.num_states(); ++s) {
+    double before = 0, after = 0;
+    for (auto i = off[s]; i < off[s + 1]; ++i) {
+      before += c[i];
+      c[i] *= 1.0 + spread * (2.0 * (static_cast<double>(rng() >> 11) * 0x1.0p-53) - 1.0);
+      after += c[i];
+    }
+    if (after > 0)
+      for (auto i = off[s]; i < off[s + 1]; ++i) c[i] *= before / after;
+  }
+  automaton h = g;
+  h.set_costs(std::move(c));
+  return h;
+}
+
+void BM_robot_resynthesis(benchmark::State& state) {
+  const automaton& g = robot();
+  const double spread = static_cast<double>(state.range(0)) / 100.0;
+  const bool warm = state.range(1) != 0;
+  synthesis_options o;
+  o.conv = state.range(2) == 0 ? convention::redistribute : convention::selfloop;
+  const synthesis_result held = synthesize(perturbed(g, spread, 2004), o);
+  const synthesis_result cold = synthesize(g, o);
+  if (warm) o.initial_policy = held.policy;
+  synthesis_result r;
+  for (auto _ : state) {
+    r = synthesize(g, o);
+    benchmark::DoNotOptimize(r.mu.data());
+  }
+  state.counters["evals"] = static_cast<double>(r.iterations.size());
+  state.counters["mu0"] = r.mu[g.initial()];
+  state.counters["certificate"] = r.certificate;
+  state.counters["same"] = r.policy == cold.policy ? 1.0 : 0.0;
+  state.counters["states"] = static_cast<double>(g.num_states());
+  state.SetLabel(to_string(o.conv) + (warm ? " warm" : " cold") +
+                 (r.converged && r.certificate <= o.tolerance ? " certified" : " NOT CERTIFIED"));
+}
+
 }  // namespace
+
+BENCHMARK(BM_robot_resynthesis)
+    ->ArgsProduct({{5, 20}, {0, 1}, {0, 1}})
+    ->ArgNames({"spread_pct", "warm", "selfloop"})
+    ->Unit(benchmark::kMicrosecond);
 
 BENCHMARK(BM_synthesize)
     ->ArgsProduct({{100'000, 1'000'000}, {0, 1}})
