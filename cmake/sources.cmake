@@ -37,6 +37,7 @@ set(MUSEL_SOURCES
   src/dcm/protocol.cpp
   src/dcm/server.cpp
   src/dcm/client.cpp
+  src/dcm/journal.cpp
 )
 
 # musel::robot, the paper's application: the robot's scenario and mission simulator, mission

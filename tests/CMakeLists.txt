@@ -65,6 +65,7 @@ musel_add_test(test_generate test_generate.cpp)
 musel_add_test(test_dcm test_dcm.cpp)
 musel_add_test(test_util test_util.cpp)
 musel_add_test(test_online test_online.cpp)
+musel_add_test(test_journal test_journal.cpp)
 
 # The README's sample output is the golden one.
 add_test(NAME readme_sample

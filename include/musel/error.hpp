@@ -1,6 +1,7 @@
 #pragma once
 /// The few exception types that callers catch. Parsers throw parse_error with located
-/// diagnostics; semantic problems in a well-formed model throw model_error.
+/// diagnostics; semantic problems in a well-formed model throw model_error; the DCM's journal
+/// throws journal_error.
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -33,6 +34,14 @@ class parse_error : public std::runtime_error {
 /// A model that is well-formed but invalid: nondeterminism, invalid costs, unknown names
 /// passed through an API, alphabets that do not fit.
 class model_error : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// The DCM's journal (musel/dcm/journal.hpp) cannot be used: its folder is locked by another
+/// process, the file is not a journal or was written for another model, or a system call
+/// failed. The message names the folder or file and what to do.
+class journal_error : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
