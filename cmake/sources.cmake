@@ -37,6 +37,7 @@ set(MUSEL_SOURCES
   src/dcm/protocol.cpp
   src/dcm/server.cpp
   src/dcm/client.cpp
+  src/dcm/learner.cpp
   src/dcm/journal.cpp
 )
 

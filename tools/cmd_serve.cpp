@@ -8,6 +8,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/dcm/client.hpp"
 #include "musel/dcm/server.hpp"
 #include "musel/error.hpp"
 #include "musel/io/supervisor_file.hpp"
@@ -27,6 +28,11 @@ struct serve_args {
   std::size_t sessions = 0;
   std::size_t max_sessions = 256;
   bool no_load = false;
+  // --adapt and its parameters (docs/adaptation.md).
+  bool adapt = false;
+  adaptation_options adaptation;
+  std::string rule = "optimal";
+  std::optional<std::filesystem::path> state_dir;
   common_options common;
 };
 
@@ -38,6 +44,9 @@ void run_serve(const serve_args& a) {
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  // A journal that reaches the file-size limit gets EFBIG (learning pauses) instead of the
+  // signal's default, which would kill the server and every robot's session.
+  signal(SIGXFSZ, SIG_IGN);
 
   dcm_server_config config;
   config.decide = parse_decide_mode(a.decide);
@@ -58,6 +67,17 @@ void run_serve(const serve_args& a) {
     config.initial_supervisor = std::move(s);
   }
   if (config.plant.name().empty()) config.model_name = a.model.stem().string();
+  const bool quiet = a.common.quiet;
+  if (a.adapt) {
+    adaptation_options ao = a.adaptation;
+    ao.synthesis.rule = parse_synthesis_rule(a.rule);
+    if (a.state_dir) ao.state_dir = *a.state_dir;
+    if (!quiet)
+      ao.log = [](std::string_view line) { std::cerr << "musel serve: " << line << '\n'; };
+    config.adapt = std::move(ao);
+  } else if (a.state_dir) {
+    throw usage_error("--state-dir keeps what --adapt learns: give --adapt too");
+  }
 
   dcm_server_options o;
   o.host = a.host;
@@ -79,12 +99,19 @@ void run_serve(const serve_args& a) {
                      {"supervisor", supervisor_name.empty() ? nlohmann::json(nullptr)
                                                             : nlohmann::json(supervisor_name)},
                      {"decide", to_string(server.model().decide())},
-                     {"convention", to_string(server.model().conv())}};
+                     {"convention", to_string(server.model().conv())},
+                     {"adapt", server.model().adaptive()},
+                     {"generation", server.model().generation()}};
     std::cout << j.dump() << std::endl;  // one line, flushed: scripts read the port from it
   } else {
-    std::cout << fmt::format("musel serve: listening on {}:{} (model {}, supervisor {}, decide {})",
-                             server.host(), server.port(), server.model().model_name(), name,
-                             to_string(server.model().decide()))
+    std::cout << fmt::format(
+                     "musel serve: listening on {}:{} (model {}, supervisor {}, decide {}{})",
+                     server.host(), server.port(), server.model().model_name(),
+                     server.model().generation() > 1 ? server.model().supervisor_name() : name,
+                     to_string(server.model().decide()),
+                     server.model().adaptive()
+                         ? fmt::format(", adapting, generation {}", server.model().generation())
+                         : "")
               << std::endl;
   }
 
@@ -129,8 +156,73 @@ void register_serve(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_flag("--no-load", a->no_load, "Refuse 'load' requests (no supervisor hot swap)");
+  cmd->add_flag("--adapt", a->adapt,
+                "Learn the event costs from the robots' missions and redesign the supervisor "
+                "when they drift (docs/adaptation.md)");
+  adaptation_options& ao = a->adaptation;
+  cmd->add_option("--forget", ao.window,
+                  "--adapt: the last W visits per state the estimate rests on (0: all)")
+      ->capture_default_str();
+  cmd->add_option("--epsilon", ao.drift.epsilon,
+                  "--adapt: the change in a cost that calls for a redesign")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--delta", ao.drift.delta,
+                  "--adapt: false-redesign budget per window of visits (0 < delta < 1)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--min-visits", ao.drift.min_visits,
+                  "--adapt: states with fewer recent visits are not tested")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--theta", ao.theta, "--adapt: the residue theta of the estimate (as identify)")
+      ->check(CLI::Range(0.0, 0.999999))
+      ->capture_default_str();
+  cmd->add_option("--rule", a->rule, "--adapt: the synthesis rule of a redesign")
+      ->check(CLI::IsMember({"optimal", "paper"}))
+      ->capture_default_str();
+  cmd->add_option("--state-dir", a->state_dir,
+                  "--adapt: journal the missions and redesigns in DIR and replay them on start");
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_serve(*a); });
+}
+
+namespace {
+struct adapt_status_args {
+  std::string address;
+  bool states = false;
+  double timeout = 10.0;
+  common_options common;
+};
+
+void run_adapt_status(const adapt_status_args& a) {
+  const auto [host, port] = parse_address(a.address, "HOST:PORT");
+  tcp_link_options lo;
+  lo.connect_timeout = lo.timeout =
+      std::chrono::milliseconds(static_cast<long long>(a.timeout * 1000.0));
+  tcp_link link(host, port, lo);
+  const nlohmann::json j = link.adaptation(a.states || a.common.json);
+  link.close();
+  if (a.common.json) {
+    print_json(j);
+    return;
+  }
+  std::cout << adaptation_text(j, a.states);
+}
+}  // namespace
+
+void register_adapt_status(CLI::App& app) {
+  auto a = std::make_shared<adapt_status_args>();
+  CLI::App* cmd = app.add_subcommand(
+      "adapt-status",
+      "Print what an adaptive DCM (musel serve --adapt) has learned and redesigned");
+  cmd->add_option("address", a->address, "HOST:PORT of the DCM")->required();
+  cmd->add_flag("--states", a->states, "Also a row per visited state (the JSON always has them)");
+  cmd->add_option("--timeout", a->timeout, "Seconds to wait for the DCM")
+      ->check(CLI::Range(0.001, 86400.0))
+      ->capture_default_str();
+  add_common_options(*cmd, a->common);
+  cmd->callback([a] { run_adapt_status(*a); });
 }
 
 }  // namespace musel::cli

@@ -17,6 +17,7 @@ void register_simulate(CLI::App& app);
 void register_evaluate(CLI::App& app);
 void register_paper(CLI::App& app);
 void register_serve(CLI::App& app);
+void register_adapt_status(CLI::App& app);
 void register_robot(CLI::App& app);
 
 }  // namespace musel::cli

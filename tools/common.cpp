@@ -51,4 +51,28 @@ CLI::Option* add_convention_option(CLI::App& cmd, std::string& value, const std:
       ->capture_default_str();
 }
 
+// "host:port" (IPv6 literals in brackets: "[::1]:5000").
+std::pair<std::string, std::uint16_t> parse_address(const std::string& text,
+                                                    std::string_view what) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos || colon == 0 || colon + 1 == text.size())
+    throw usage_error(
+        fmt::format("{}: '{}' is not HOST:PORT (for example 127.0.0.1:5000)", what, text));
+  std::string host = text.substr(0, colon);
+  if (host.size() > 2 && host.front() == '[' && host.back() == ']')
+    host = host.substr(1, host.size() - 2);
+  const std::string port_text = text.substr(colon + 1);
+  unsigned long port = 0;
+  std::size_t used = 0;
+  try {
+    port = std::stoul(port_text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != port_text.size() || port == 0 || port > 65535)
+    throw usage_error(
+        fmt::format("{}: port '{}' is not a number from 1 to 65535", what, port_text));
+  return {host, static_cast<std::uint16_t>(port)};
+}
+
 }  // namespace musel::cli

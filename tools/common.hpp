@@ -2,10 +2,13 @@
 // Plumbing shared by the musel subcommands: loading models, printing, exit codes.
 // No algorithm lives here; every command is a thin layer over library calls.
 #include <CLI/CLI.hpp>
+#include <cstdint>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
@@ -51,5 +54,9 @@ void write_output(const automaton& g, const std::filesystem::path& file);
 
 /// A value formatted for tables: shortest round-trip representation.
 std::string number(double v);
+
+/// "host:port" (IPv6 literals in brackets: "[::1]:5000"); a usage_error names `what` (the
+/// option or argument) otherwise.
+std::pair<std::string, std::uint16_t> parse_address(const std::string& text, std::string_view what);
 
 }  // namespace musel::cli

@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   register_export(app);
   register_identify(app);
   register_serve(app);
+  register_adapt_status(app);
 #ifdef MUSEL_WITH_ROBOT
   register_simulate(app);
   register_evaluate(app);

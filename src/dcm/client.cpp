@@ -287,4 +287,16 @@ dcm_load_reply tcp_link::load(const std::string& file) {
   return r;
 }
 
+nlohmann::json tcp_link::adaptation(bool per_state) {
+  nlohmann::json reply = nlohmann::json::parse(
+      request(nlohmann::json{{"type", "adaptation"}, {"states", per_state}}.dump()), nullptr,
+      false);
+  if (reply.is_discarded() || !reply.is_object())
+    throw dcm_unavailable("the DCM's answer to adaptation is not a JSON object");
+  if (reply.value("type", "") != "adaptation")
+    throw model_error(fmt::format("the DCM did not report its adaptation: {}",
+                                  reply.value("message", std::string("no message"))));
+  return reply;
+}
+
 }  // namespace musel

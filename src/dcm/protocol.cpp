@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "musel/error.hpp"
+#include "util/text.hpp"
 
 namespace musel {
 
@@ -26,7 +27,8 @@ ojson nullable(const std::string& s) {
   return s.empty() ? ojson(nullptr) : ojson(s);
 }
 
-const std::vector<std::string> request_types{"reset", "event", "decide", "stats", "load", "bye"};
+const std::vector<std::string> request_types{"reset", "event",      "decide", "stats",
+                                             "load",  "adaptation", "bye"};
 
 struct request_error {
   dcm_error code;
@@ -103,7 +105,150 @@ std::string without_prefix(std::string what) {
   return what;
 }
 
+ojson redesign_json(const redesign_record& r, const automaton& g) {
+  ojson moved = ojson::array();
+  for (const moved_state& m : r.moved)
+    moved.push_back({{"state", m.state},
+                     {"name", g.state_name(m.state)},
+                     {"visits", m.visits},
+                     {"statistic", m.statistic},
+                     {"threshold", m.threshold}});
+  ojson j;
+  j["mission"] = r.mission;
+  j["time"] = r.time;
+  j["ok"] = r.ok;
+  j["generation"] = r.ok ? ojson(r.generation) : ojson(nullptr);
+  j["error"] = nullable(r.error);
+  j["moved"] = std::move(moved);
+  j["mu_initial_designed"] = r.mu_initial_designed;
+  j["mu_initial_before"] = r.mu_initial_before;
+  j["mu_initial_after"] = r.mu_initial_after;
+  j["evaluations"] = r.evaluations;
+  j["seconds"] = r.seconds;
+  return j;
+}
+
 }  // namespace
+
+ojson adaptation_to_json(const adaptation_status& s, const dcm& d, bool per_state) {
+  const automaton& g = d.plant();
+  ojson j;
+  j["generation"] = d.generation();
+  j["supervisor"] = nullable(d.supervisor_name());
+  j["missions"] = s.missions;
+  j["events"] = s.events;
+  j["learning"] = s.paused.empty() ? "on" : "paused";
+  j["paused_reason"] = nullable(s.paused);
+  j["missions_not_journaled"] = s.missions_not_journaled;
+  const adaptation_options& o = s.options;
+  j["options"] = {{"window", o.window},
+                  {"epsilon", o.drift.epsilon},
+                  {"delta", o.drift.delta},
+                  {"min_visits", o.drift.min_visits},
+                  {"tests_per_window", o.drift.tests_per_window},
+                  {"theta", o.theta},
+                  {"rule", to_string(o.synthesis.rule)},
+                  {"convention", to_string(d.conv())}};
+  j["tests"] = s.tests;
+  j["alpha_spent"] = s.alpha_spent;
+  j["redesign_running"] = s.redesign_running;
+  if (s.journal.empty())
+    j["journal"] = nullptr;
+  else
+    j["journal"] = {{"file", s.journal},
+                    {"records", s.journal_records},
+                    {"bytes", s.journal_bytes},
+                    {"replayed_missions", s.replayed_missions}};
+  j["visits"] = s.visits;
+  ojson redesigns = ojson::array();
+  for (const redesign_record& r : s.redesigns) redesigns.push_back(redesign_json(r, g));
+  j["redesigns"] = std::move(redesigns);
+  if (!per_state) return j;
+  ojson states = ojson::array();
+  const auto& offsets = g.offsets();
+  for (state_id q = 0; q < g.num_states(); ++q) {
+    if (s.visits[q] == 0) continue;
+    const state_drift& t = s.last_test[q];
+    ojson st;
+    st["state"] = q;
+    st["name"] = g.state_name(q);
+    st["visits"] = s.visits[q];
+    st["recent_visits"] = s.recent_visits[q];
+    st["accuracy"] = s.accuracy[q];
+    st["tested"] = t.tested;
+    st["statistic"] = t.tested ? ojson(t.statistic) : ojson(nullptr);
+    st["threshold"] = t.tested ? ojson(t.threshold) : ojson(nullptr);
+    st["drifted"] = t.drifted;
+    ojson events = ojson::object();
+    for (std::size_t i = offsets[q]; i < offsets[q + 1]; ++i)
+      events[g.events().name(g.transitions()[i].event)] = {{"estimate", s.estimate[i]},
+                                                           {"expected", s.expected[i]},
+                                                           {"in_force", s.costs_in_force[i]}};
+    st["events"] = std::move(events);
+    states.push_back(std::move(st));
+  }
+  j["states"] = std::move(states);
+  return j;
+}
+
+std::string adaptation_text(const nlohmann::json& j, bool states) {
+  std::string out;
+  const auto& o = j.at("options");
+  out += fmt::format("supervisor {} (generation {}), learning {}\n",
+                     j.at("supervisor").is_null() ? "none" : j.at("supervisor").get<std::string>(),
+                     j.at("generation").get<std::uint64_t>(), j.at("learning").get<std::string>());
+  if (!j.at("paused_reason").is_null())
+    out += "  " + j.at("paused_reason").get<std::string>() + "\n";
+  out += fmt::format(
+      "missions {}, events {}; window {} visits, epsilon {}, delta {}, min visits {}; {} tests "
+      "(false-redesign budget spent {:.3g}){}\n",
+      j.at("missions").get<std::uint64_t>(), j.at("events").get<std::uint64_t>(),
+      o.at("window").get<std::size_t>(), o.at("epsilon").get<double>(), o.at("delta").get<double>(),
+      o.at("min_visits").get<std::size_t>(), j.at("tests").get<std::uint64_t>(),
+      j.at("alpha_spent").get<double>(),
+      j.at("redesign_running").get<bool>() ? "; a redesign is running" : "");
+  if (!j.at("journal").is_null())
+    out += fmt::format("journal {}: {} records, {} bytes ({} missions replayed at start)\n",
+                       j["journal"].at("file").get<std::string>(),
+                       j["journal"].at("records").get<std::uint64_t>(),
+                       j["journal"].at("bytes").get<std::uint64_t>(),
+                       j["journal"].at("replayed_missions").get<std::uint64_t>());
+  const auto& redesigns = j.at("redesigns");
+  out += fmt::format("\n{} redesign{}\n", redesigns.size(), redesigns.size() == 1 ? "" : "s");
+  if (!redesigns.empty()) {
+    std::vector<std::vector<std::string>> rows;
+    for (const auto& r : redesigns) {
+      std::string moved;
+      for (const auto& m : r.at("moved"))
+        moved += fmt::format("{}{} ({:.3f})", moved.empty() ? "" : ", ",
+                             m.at("name").get<std::string>(), m.at("statistic").get<double>());
+      rows.push_back(
+          {std::to_string(r.at("mission").get<std::uint64_t>()), r.at("time").get<std::string>(),
+           r.at("ok").get<bool>() ? std::to_string(r.at("generation").get<std::uint64_t>())
+                                  : "failed: " + r.at("error").get<std::string>(),
+           fmt::format("{:.6f}", r.at("mu_initial_before").get<double>()),
+           fmt::format("{:.6f}", r.at("mu_initial_after").get<double>()), moved});
+    }
+    out += detail::text_table({"mission", "time", "generation", "mu0 before", "mu0 after", "moved"},
+                              rows);
+  }
+  if (!states) return out;
+  std::vector<std::vector<std::string>> rows;
+  for (const auto& st : j.at("states"))
+    rows.push_back(
+        {st.at("name").get<std::string>(), std::to_string(st.at("visits").get<std::uint64_t>()),
+         std::to_string(st.at("recent_visits").get<std::size_t>()),
+         fmt::format("{:.3f}", st.at("accuracy").get<double>()),
+         st.at("tested").get<bool>() ? fmt::format("{:.3f}", st.at("statistic").get<double>())
+                                     : "-",
+         st.at("tested").get<bool>() ? fmt::format("{:.3f}", st.at("threshold").get<double>())
+                                     : "-",
+         st.at("drifted").get<bool>() ? "yes" : ""});
+  out += "\n" +
+         detail::text_table(
+             {"state", "visits", "recent", "accuracy", "statistic", "threshold", "drifted"}, rows);
+  return out;
+}
 
 dcm_connection::dcm_connection(dcm& d, bool allow_load, std::size_t max_line)
     : dcm_(d), session_(d), allow_load_(allow_load), max_line_(max_line) {}
@@ -192,6 +337,10 @@ std::string dcm_connection::handle(std::string_view line) {
       server["supervisor"] = nullable(d.supervisor);
       server["generation"] = d.generation;
       add_counts(server, d.counts);
+      if (dcm_.adaptive())
+        server["adaptation"] = adaptation_to_json(dcm_.adaptation(), dcm_, false);
+      else
+        server["adaptation"] = nullptr;
       reply["session"] = std::move(session);
       reply["server"] = std::move(server);
     } else if (type == "load") {
@@ -214,6 +363,20 @@ std::string dcm_connection::handle(std::string_view line) {
       reply["supervisor"] = nullable(dcm_.supervisor_name());
       reply["generation"] = generation;
       reply["applies"] = "at each session's next reset";
+    } else if (type == "adaptation") {
+      if (!dcm_.adaptive())
+        throw request_error{dcm_error::not_adaptive,
+                            "this server does not adapt: start it with musel serve --adapt"};
+      bool per_state = true;
+      if (auto it = request.find("states"); it != request.end()) {
+        if (!it->is_boolean())
+          throw request_error{dcm_error::bad_field, "'states' must be true or false"};
+        per_state = it->get<bool>();
+      }
+      ojson body = adaptation_to_json(dcm_.adaptation(), dcm_, per_state);
+      reply["type"] = "adaptation";
+      reply["ok"] = true;
+      for (auto& [key, value] : body.items()) reply[key] = std::move(value);
     } else if (type == "bye") {
       reply["type"] = "bye";
       reply["ok"] = true;

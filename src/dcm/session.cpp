@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <limits>
 
+#include "learner.hpp"
 #include "musel/error.hpp"
 #include "musel/io/supervisor_file.hpp"
 #include "musel/measure/measure.hpp"
@@ -88,6 +89,8 @@ std::string_view to_string(dcm_error e) {
       return "load_failed";
     case dcm_error::server_full:
       return "server_full";
+    case dcm_error::not_adaptive:
+      return "not_adaptive";
   }
   return "?";
 }
@@ -123,18 +126,55 @@ dcm::dcm(dcm_server_config config)
     }
   }
   decided_ = std::make_unique<std::atomic<std::uint64_t>[]>(events.size());
+  std::optional<state_feedback> policy;
+  if (config.adapt) {
+    if (!plant_.has_costs())
+      throw model_error(
+          "--adapt needs the event costs in force (the supervisor's design costs): give --costs");
+    if (config.initial_supervisor) {
+      const auto* f = std::get_if<state_feedback>(&*config.initial_supervisor);
+      if (!f)
+        throw model_error(
+            "--adapt redesigns state-feedback supervisors: give a policy JSON from musel "
+            "synthesize --json (or no --supervisor: the open plant), not a supervisor automaton");
+      policy = *f;
+    }
+  }
   auto first = compile(std::move(config.initial_supervisor), std::move(config.supervisor_name));
   std::const_pointer_cast<dcm_supervisor>(first)->generation = generation_ = 1;
   current_ = std::move(first);
+  if (config.adapt)
+    learner_ =
+        std::make_unique<detail::dcm_learner>(*this, std::move(*config.adapt), std::move(policy));
 }
 
 dcm::~dcm() = default;
 
-std::shared_ptr<const dcm_supervisor> dcm::compile(std::optional<supervisor> s,
-                                                   std::string name) const {
+adaptation_status dcm::adaptation() const {
+  if (!learner_) throw model_error("this DCM does not adapt (start it with --adapt)");
+  return learner_->status();
+}
+
+std::uint64_t dcm::publish(std::shared_ptr<const dcm_supervisor> c, std::uint64_t generation) {
+  auto m = std::const_pointer_cast<dcm_supervisor>(std::move(c));
+  std::lock_guard lock(mutex_);
+  generation_ = generation != 0 ? generation : generation_ + 1;
+  m->generation = generation_;
+  current_ = std::move(m);
+  return generation_;
+}
+
+std::shared_ptr<const dcm_supervisor> dcm::compile(std::optional<supervisor> s, std::string name,
+                                                   std::span<const double> costs) const {
   auto c = std::make_shared<dcm_supervisor>();
   c->name = std::move(name);
   const bool best = decide_ == decide_mode::best;
+  std::optional<automaton> recosted;
+  if (best && !costs.empty()) {
+    recosted = plant_;
+    recosted->set_costs(std::vector<double>(costs.begin(), costs.end()));
+  }
+  const automaton& solved = recosted ? *recosted : plant_;
   auto solve = [&](const closed_loop& cl) {
     measure_result m = measure(cl.loop);
     if (m.report.status != solve_status::converged)
@@ -144,14 +184,14 @@ std::shared_ptr<const dcm_supervisor> dcm::compile(std::optional<supervisor> s,
   };
   if (!s) {
     c->k = dcm_supervisor::kind::open;
-    if (best) solve(apply(plant_, permissive(plant_), conv_));
+    if (best) solve(apply(solved, permissive(plant_), conv_));
     return c;
   }
   if (auto* f = std::get_if<state_feedback>(&*s)) {
     validate(plant_, *f);
     c->k = dcm_supervisor::kind::feedback;
     c->enabled.assign(f->enabled.begin(), f->enabled.end());
-    if (best) solve(apply(plant_, *f, conv_));
+    if (best) solve(apply(solved, *f, conv_));
     return c;
   }
   c->k = dcm_supervisor::kind::automaton;
@@ -195,14 +235,16 @@ std::shared_ptr<const dcm_supervisor> dcm::compile(std::optional<supervisor> s,
 }
 
 std::uint64_t dcm::set_supervisor(std::optional<supervisor> s, std::string name) {
-  auto c = std::const_pointer_cast<dcm_supervisor>(compile(std::move(s), std::move(name)));
-  std::lock_guard lock(mutex_);
-  c->generation = ++generation_;
-  current_ = std::move(c);
-  return generation_;
+  if (learner_)
+    throw model_error(
+        "this DCM adapts (--adapt) and designs its own supervisors; restart it to change them");
+  return publish(compile(std::move(s), std::move(name)));
 }
 
 std::uint64_t dcm::load_supervisor(const std::filesystem::path& file) {
+  if (learner_)
+    throw model_error(
+        "this DCM adapts (--adapt) and designs its own supervisors; restart it to change them");
   supervisor s = read_supervisor(plant_, file);
   std::string name = file.stem().string();
   if (const auto* a = std::get_if<automaton>(&s); a && !a->name().empty()) name = a->name();
@@ -273,7 +315,18 @@ dcm_session::dcm_session(dcm& d)
 }
 
 dcm_session::~dcm_session() {
+  try {
+    end_mission();  // the session's end ends its mission
+  } catch (...) {
+    // A destructor may not throw; the learner logs its own failures.
+  }
   dcm_.sessions_open_.fetch_sub(1, std::memory_order_relaxed);
+}
+
+void dcm_session::end_mission() {
+  if (!dcm_.learner_ || mission_.empty()) return;
+  dcm_.learner_->commit(sup_->generation, mission_);
+  mission_.clear();
 }
 
 std::optional<state_id> dcm_session::supervisor_state() const {
@@ -439,6 +492,7 @@ const dcm_outcome& dcm_session::succeed(std::optional<event_id> event) {
 }
 
 const dcm_outcome& dcm_session::reset(std::uint64_t seed) {
+  end_mission();  // counted (and journaled) before the reset is answered
   offer_.clear();
   sup_ = dcm_.current();
   rng_.seed(seed);
@@ -465,7 +519,13 @@ const dcm_outcome& dcm_session::report(std::string_view event,
   const automaton& g = dcm_.plant_;
   const event_table& events = g.events();
   const auto found = events.find(event);
+  const bool learning = dcm_.learner_ != nullptr;
+  // Adaptive: an event the model does not allow here is a visit that left by no transition.
+  auto unmodelled = [&] {
+    if (learning) mission_.push_back(static_cast<outcome_code>(g.num_transitions() + plant_state_));
+  };
   if (!found || !dcm_.in_plant_[*found]) {
+    unmodelled();
     const std::string text(event);
     return fail(dcm_error::unknown_event, fmt::format("unknown event {}{}", quote_for_message(text),
                                                       did_you_mean(text, dcm_.event_names_)));
@@ -473,6 +533,7 @@ const dcm_outcome& dcm_session::report(std::string_view event,
   const event_id e = *found;
   const std::size_t t = g.find_transition(plant_state_, e);
   if (t == automaton::npos) {
+    unmodelled();
     std::vector<event_id> possible;
     for (const auto& tr : g.out(plant_state_)) possible.push_back(tr.event);
     return fail(dcm_error::impossible_event,
@@ -506,6 +567,7 @@ const dcm_outcome& dcm_session::report(std::string_view event,
                             enabled_.empty() ? "none" : names_of(events, enabled_)));
   }
   if (!resolve_offer(offered)) return last_;
+  if (learning) mission_.push_back(static_cast<outcome_code>(t));
   enter(g.transitions()[t].target, next_sup);
   ++counts_.events;
   dcm_.events_.fetch_add(1, std::memory_order_relaxed);

@@ -69,6 +69,15 @@ void cost_estimator::observe_other(state_id q) {
   for (std::size_t u = offsets[q]; u < offsets[q + 1]; ++u) estimate_[u] -= estimate_[u] / n;
 }
 
+void cost_estimator::forget(state_id q) {
+  visits_[q] = 0;
+  const auto& offsets = plant_->offsets();
+  for (std::size_t u = offsets[q]; u < offsets[q + 1]; ++u) {
+    counts_[u] = 0;
+    estimate_[u] = 0.0;
+  }
+}
+
 std::vector<double> cost_estimator::costs(unvisited_fallback fallback) const {
   std::vector<double> c = estimate_;
   const auto& offsets = plant_->offsets();

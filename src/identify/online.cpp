@@ -64,6 +64,14 @@ void online_estimator::observe_other(state_id q) {
   ++visits_[q];
 }
 
+void online_estimator::forget(state_id q) {
+  if (window_ == 0) return all_.forget(q);
+  visits_[q] = 0;
+  ring_[q].clear();
+  ring_[q].shrink_to_fit();
+  for (std::size_t t = plant_->offsets()[q]; t < plant_->offsets()[q + 1]; ++t) in_window_[t] = 0;
+}
+
 std::size_t online_estimator::visits(state_id q) const {
   return window_ > 0 ? visits_[q] : all_.visits(q);
 }
@@ -91,12 +99,18 @@ std::vector<double> online_estimator::costs(unvisited_fallback fallback) const {
   return c;
 }
 
-drift_report test_drift(const online_estimator& est, std::span<const double> costs_in_force,
-                        const drift_options& o) {
+namespace {
+void check_drift_options(const drift_options& o) {
   if (!(o.epsilon >= 0.0) || !std::isfinite(o.epsilon))
     throw model_error(fmt::format("drift test: epsilon must be >= 0, got {}", o.epsilon));
   if (!(o.delta > 0.0 && o.delta < 1.0))
     throw model_error(fmt::format("drift test: delta must be in (0, 1), got {}", o.delta));
+}
+}  // namespace
+
+drift_report test_drift(const online_estimator& est, std::span<const double> costs_in_force,
+                        const drift_options& o) {
+  check_drift_options(o);
   const automaton& g = est.plant();
   if (costs_in_force.size() != g.num_transitions())
     throw model_error(fmt::format("drift test: {} costs for a plant of {} transitions",
@@ -129,6 +143,118 @@ drift_report test_drift(const online_estimator& est, std::span<const double> cos
     r.redesign = r.redesign || d.drifted;
   }
   return r;
+}
+
+drift_baseline make_baseline(const automaton& g, const state_feedback* policy) {
+  if (!g.has_costs()) throw model_error("drift baseline: the plant has no costs in force");
+  if (policy) validate(g, *policy);
+  const auto costs = g.costs();
+  const auto& offsets = g.offsets();
+  const auto tr = g.transitions();
+  drift_baseline b;
+  b.expected.assign(g.num_transitions(), 0.0);
+  b.pooled.assign(g.num_transitions(), 0);
+  b.disabled.assign(g.num_transitions(), 0);
+  b.scale.assign(g.num_states(), 1.0);
+  b.outcomes.assign(g.num_states(), 0);
+  for (state_id q = 0; q < g.num_states(); ++q) {
+    double all = 0.0, enabled = 0.0;
+    bool pool = false;
+    for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
+      const bool on = !policy || policy->enabled[t] != 0;
+      b.disabled[t] = on ? 0 : 1;
+      b.pooled[t] = g.events().controllable(tr[t].event) ? 1 : 0;
+      all += costs[t];
+      if (!on) continue;
+      enabled += costs[t];
+      if (b.pooled[t])
+        pool = true;
+      else
+        ++b.outcomes[q];
+    }
+    if (pool) ++b.outcomes[q];
+    b.scale[q] = enabled > 0.0 ? all / enabled : 1.0;
+    for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t)
+      if (!b.disabled[t]) b.expected[t] = costs[t] * b.scale[q];
+    b.total_outcomes += b.outcomes[q];
+  }
+  return b;
+}
+
+state_test test_state_drift(const online_estimator& est, const drift_baseline& b, state_id q,
+                            const drift_options& o) {
+  check_drift_options(o);
+  state_test r;
+  r.drift.state = q;
+  r.drift.visits = est.recent_visits(q);
+  r.drift.tested = b.outcomes[q] > 0 && r.drift.visits >= std::max<std::size_t>(o.min_visits, 1);
+  if (!r.drift.tested) return r;
+  const auto& offsets = est.plant().offsets();
+  double pool_estimate = 0.0, pool_expected = 0.0;
+  for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
+    if (b.disabled[t]) continue;
+    if (b.pooled[t]) {
+      pool_estimate += est.estimate(t);
+      pool_expected += b.expected[t];
+      continue;
+    }
+    r.drift.statistic = std::max(r.drift.statistic, std::abs(est.estimate(t) - b.expected[t]));
+  }
+  r.drift.statistic = std::max(r.drift.statistic, std::abs(pool_estimate - pool_expected));
+  const double m = static_cast<double>(std::max<std::size_t>(b.total_outcomes, 1));
+  const double k = static_cast<double>(std::max<std::size_t>(o.tests_per_window, 1));
+  r.drift.threshold =
+      o.epsilon + (1.0 - est.theta()) * std::sqrt(std::log(2.0 * k * m / o.delta) /
+                                                  (2.0 * static_cast<double>(r.drift.visits)));
+  r.drift.drifted = r.drift.statistic > r.drift.threshold;
+  r.alpha = o.delta * static_cast<double>(b.outcomes[q]) / (k * m);
+  return r;
+}
+
+std::vector<double> adapted_costs(const online_estimator& est, const drift_baseline& b,
+                                  std::span<const double> in_force, std::size_t min_visits) {
+  const automaton& g = est.plant();
+  if (in_force.size() != g.num_transitions() || b.expected.size() != g.num_transitions())
+    throw model_error(fmt::format("adapted costs: {} costs in force for a plant of {} transitions",
+                                  in_force.size(), g.num_transitions()));
+  std::vector<double> c(in_force.begin(), in_force.end());
+  const auto& offsets = g.offsets();
+  for (state_id q = 0; q < g.num_states(); ++q) {
+    if (est.recent_visits(q) < std::max<std::size_t>(min_visits, 1)) continue;
+    double pool_estimate = 0.0, pool_in_force = 0.0;
+    std::size_t pool_size = 0;
+    for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
+      if (b.disabled[t]) continue;
+      if (b.pooled[t]) {
+        pool_estimate += est.estimate(t);
+        pool_in_force += in_force[t];
+        ++pool_size;
+        continue;
+      }
+      c[t] = est.estimate(t) / b.scale[q];
+    }
+    if (pool_size > 0) {
+      const double pool = pool_estimate / b.scale[q];
+      for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
+        if (b.disabled[t] || !b.pooled[t]) continue;
+        c[t] = pool_in_force > 0.0 ? pool * in_force[t] / pool_in_force
+                                   : pool / static_cast<double>(pool_size);
+      }
+    }
+    // The disabled transitions keep their costs in force; should the row then exceed 1 (it
+    // can when θ(q) was below their mass), the enabled part gives way.
+    double row = 0.0, fixed = 0.0;
+    for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
+      row += c[t];
+      if (b.disabled[t]) fixed += c[t];
+    }
+    if (row > 1.0 && row > fixed) {
+      const double shrink = std::max(0.0, 1.0 - fixed) / (row - fixed);
+      for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t)
+        if (!b.disabled[t]) c[t] *= shrink;
+    }
+  }
+  return c;
 }
 
 }  // namespace musel

@@ -9,6 +9,8 @@
 #include <string>
 #include <string_view>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "musel/dcm/link.hpp"
 
 namespace musel {
@@ -50,6 +52,10 @@ class tcp_link final : public dcm_link {
   /// "load"), taken at each session's next reset. Throws dcm_unavailable as every request,
   /// and model_error with the DCM's message when it refuses.
   dcm_load_reply load(const std::string& file);
+  /// The DCM's adaptation state (the `adaptation` reply, docs/protocol.md); `per_state` false
+  /// asks for the summary only. Throws model_error with the DCM's message when it refuses
+  /// (a server without --adapt).
+  nlohmann::json adaptation(bool per_state = true);
   /// Polls the socket without blocking: false (and the link closed) when the server has
   /// closed the connection or it failed.
   bool probe() override;

@@ -3,6 +3,7 @@
 /// (docs/protocol.md). The TCP server frames lines and hands them here; tests can drive a
 /// connection directly.
 #include <cstddef>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
 
@@ -14,6 +15,15 @@ namespace musel {
 inline constexpr int dcm_protocol_version = 1;
 /// The default longest line (bytes before the newline) a server accepts.
 inline constexpr std::size_t dcm_max_line = 64 * 1024;
+
+/// The adaptation state as the `adaptation` reply carries it (docs/protocol.md), without
+/// "type" and "ok"; `per_state` false leaves out the per-state and per-event detail.
+nlohmann::ordered_json adaptation_to_json(const adaptation_status& s, const dcm& d,
+                                          bool per_state = true);
+
+/// An `adaptation` reply (as adaptation_to_json makes it, or as a client received it) for a
+/// person: the summary, the redesigns as a table and, with `states`, a row per visited state.
+std::string adaptation_text(const nlohmann::json& reply, bool states);
 
 /// One connection: its session and the translation of requests and replies. A malformed or
 /// refused request gets an error reply and changes nothing; the connection stays usable.

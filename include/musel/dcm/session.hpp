@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
+#include "musel/dcm/adaptation.hpp"
 #include "musel/dcm/link.hpp"
 #include "musel/synth/supervisor.hpp"
 
@@ -56,6 +57,7 @@ enum class dcm_error : unsigned char {
   line_too_long,     ///< the line exceeds the server's limit; the rest of it was discarded
   load_failed,       ///< a new supervisor could not be loaded; the old one stays
   server_full,       ///< the server has as many sessions as it allows; the connection closes
+  not_adaptive,      ///< an "adaptation" request to a server started without --adapt
 };
 /// The code as on the wire ("impossible_event", ...); "" for none.
 std::string_view to_string(dcm_error e);
@@ -74,8 +76,11 @@ struct dcm_server_config {
   /// The model's name in greetings ("" : the plant's name).
   std::string model_name;
   decide_mode decide = decide_mode::sample;
-  /// The cost convention of the closed loop whose μ `best` maximises.
+  /// The cost convention of the closed loop whose μ `best` maximises (and redesigns use).
   convention conv = convention::redistribute;
+  /// Learn the costs from the sessions and redesign on drift (docs/adaptation.md). Needs
+  /// costs, and a state-feedback supervisor or none.
+  std::optional<adaptation_options> adapt;
 };
 
 /// Counts of one session, or summed over every session of a DCM.
@@ -110,7 +115,8 @@ struct dcm_stats {
 
 namespace detail {
 struct dcm_supervisor;  // a supervisor compiled against the plant (src/dcm/session.cpp)
-}
+class dcm_learner;      // the adaptation (src/dcm/learner.hpp)
+}  // namespace detail
 
 /// The DCM: an immutable plant and decision rule, and the current supervisor, which
 /// load_supervisor can replace while sessions run (plug and play). Sessions take the current
@@ -143,7 +149,8 @@ class dcm {
 
   /// Reads a supervisor file (read_supervisor) and makes it the current supervisor; returns
   /// its generation. Its name is the automaton's name, else the file's stem. On failure
-  /// (parse_error, model_error) the current supervisor stays.
+  /// (parse_error, model_error) the current supervisor stays. An adaptive dcm refuses
+  /// (model_error): it designs its own supervisors.
   std::uint64_t load_supervisor(const std::filesystem::path& file);
   /// Makes `s` (none: the open plant) the current supervisor; returns its generation.
   /// Throws model_error when it does not fit the plant; the current one then stays.
@@ -155,11 +162,21 @@ class dcm {
 
   dcm_stats stats() const;
 
+  /// Whether it was built with `adapt`, and what it has learned (model_error if not adaptive).
+  bool adaptive() const noexcept { return learner_ != nullptr; }
+  adaptation_status adaptation() const;
+
  private:
   friend class dcm_session;
+  friend class detail::dcm_learner;
   std::shared_ptr<const detail::dcm_supervisor> current() const;
+  /// `costs`: those `best` solves under (empty: the plant's).
   std::shared_ptr<const detail::dcm_supervisor> compile(std::optional<supervisor> s,
-                                                        std::string name) const;
+                                                        std::string name,
+                                                        std::span<const double> costs = {}) const;
+  /// Makes `c` current as `generation` (0: the next one); returns its generation.
+  std::uint64_t publish(std::shared_ptr<const detail::dcm_supervisor> c,
+                        std::uint64_t generation = 0);
 
   automaton plant_;
   std::string model_name_;
@@ -182,6 +199,7 @@ class dcm {
   std::atomic<std::uint64_t> errors_{0};
   std::atomic<std::uint64_t> resets_{0};
   std::unique_ptr<std::atomic<std::uint64_t>[]> decided_;  // per event of the table
+  std::unique_ptr<detail::dcm_learner> learner_;           // last: stopped before the rest goes
 };
 
 /// What a request did: an error code (none on success) with its message, the reported
@@ -267,6 +285,8 @@ class dcm_session {
   std::vector<double> weights_;             // scratch: costs of the candidates
   dcm_counts counts_;                       // `decided` stays empty; see decided_
   std::vector<std::uint64_t> decided_;      // per event of the table
+  std::vector<outcome_code> mission_;       // adaptive dcm: the outcomes since the last reset
+  void end_mission();
 };
 
 /// A dcm_link over an in-process session: the robot and the DCM in one program, no sockets.

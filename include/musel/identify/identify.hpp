@@ -46,6 +46,8 @@ class cost_estimator {
   void observe_transition(std::size_t t);
   /// Something the model does not allow (or the end of a walk) happened at q.
   void observe_other(state_id q);
+  /// Drops every observation at q, as if it had never been visited.
+  void forget(state_id q);
 
   double theta() const noexcept { return theta_; }
   std::size_t visits(state_id q) const { return visits_[q]; }

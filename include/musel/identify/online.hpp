@@ -9,6 +9,7 @@
 
 #include "musel/automaton/automaton.hpp"
 #include "musel/identify/identify.hpp"
+#include "musel/synth/supervisor.hpp"
 
 namespace musel {
 
@@ -25,6 +26,9 @@ class online_estimator {
   void observe_transition(std::size_t t);
   /// Something the model does not allow happened at q (counted into θ(q), as identify() does).
   void observe_other(state_id q);
+  /// Forgets every visit of q so far (the supervisor in force changed what it enables there,
+  /// so the old visits describe another closed loop); visits(q) restarts at 0 too.
+  void forget(state_id q);
 
   const automaton& plant() const noexcept { return *plant_; }
   double theta() const noexcept { return theta_; }
@@ -57,6 +61,10 @@ struct drift_options {
   double delta = 0.05;
   /// States with fewer recent visits are not tested (and reported so).
   std::size_t min_visits = 200;
+  /// For test_state_drift: how often a state is tested per window of its visits (k). Each
+  /// test spends 1/k of the state's share of δ, so over any W visits of every state at most δ
+  /// of the budget goes.
+  std::size_t tests_per_window = 10;
 };
 
 /// One state in a drift test.
@@ -86,5 +94,42 @@ struct drift_report {
 /// out of range (ε ≥ 0, 0 < δ < 1).
 drift_report test_drift(const online_estimator& estimate, std::span<const double> costs_in_force,
                         const drift_options& options = {});
+
+/// What the estimate should show at every visit while a supervisor runs: the closed loop's
+/// per-visit frequencies under the costs in force (docs/adaptation.md, "Under a supervisor").
+/// A disabled transition is never seen; an enabled one at q is scaled by T(q)/E(q), the
+/// plant's cost mass at q over its enabled mass, as the redistribute convention does (and as
+/// the selfloop convention looks to an observer, who never sees the waiting self-loop). The
+/// controllable events of a state are pooled into one outcome: how the DCM splits a decision
+/// among them is its own rule (and the robot's offer), not the environment's.
+struct drift_baseline {
+  std::vector<double> expected;         ///< per transition
+  std::vector<unsigned char> pooled;    ///< per transition: part of its state's command outcome
+  std::vector<unsigned char> disabled;  ///< per transition: not tested, never expected
+  std::vector<double> scale;            ///< per state: T(q)/E(q) (1 with everything enabled)
+  std::vector<std::uint32_t> outcomes;  ///< per state: the outcomes a test of it compares
+  std::size_t total_outcomes = 0;       ///< M, over every state
+};
+/// The baseline of `policy` (none: the open plant) on `plant`, whose costs are those in force.
+drift_baseline make_baseline(const automaton& plant, const state_feedback* policy);
+
+/// One state's test for a DCM that tests states one at a time, each after every W/k of its
+/// visits (docs/adaptation.md, "Testing as visits arrive"). Its threshold is ε + (1 − θ)·
+/// sqrt(ln(2kM/δ) / (2 n(q))), M the outcomes of every state and m(q) those of q, so the test
+/// spends α(q) = δ·m(q)/(kM) of the false-alarm budget (returned in `alpha`): testing every
+/// state k times spends δ. Untested (too few recent visits): alpha 0.
+struct state_test {
+  state_drift drift;
+  double alpha = 0.0;
+};
+state_test test_state_drift(const online_estimator& estimate, const drift_baseline& baseline,
+                            state_id q, const drift_options& options);
+
+/// The plant costs the estimate points to, for a redesign: at every state with at least
+/// `min_visits` recent visits, the enabled transitions' estimates with the supervisor's scale
+/// undone (π̂/scale(q)), the pooled commands keeping their shares of the pool as in force, the
+/// disabled transitions their costs in force; elsewhere the costs in force.
+std::vector<double> adapted_costs(const online_estimator& estimate, const drift_baseline& baseline,
+                                  std::span<const double> costs_in_force, std::size_t min_visits);
 
 }  // namespace musel
