@@ -3,6 +3,7 @@
 // environment stays within the false-redesign budget; requests are answered while a redesign
 // runs; the journal keeps every counted mission across a restart, refuses another model and
 // another server, and cuts a torn or corrupt tail; a failed redesign keeps the old supervisor.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -12,6 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <fstream>
 #include <random>
 #include <thread>
@@ -181,6 +183,8 @@ TEST(Adaptation, ADriftIsRedesignedWithinThePredictedDelay) {
     EXPECT_LE(r.delay, k_star + 20 + 40) << "seed " << seed;
     // One redesign, to safe; after it risky is never chosen, so nothing moves again.
     EXPECT_EQ(r.redesigns, 1u) << "seed " << seed;
+    std::cout << "[ drift ] seed " << seed << ": redesigned " << r.delay
+              << " missions after the change (k* = " << k_star << ")\n";
   }
 }
 
@@ -251,6 +255,20 @@ TEST(Adaptation, TheRedesignIsTheOptimumForTheLearnedCostsAndAppliesAtTheNextRes
   EXPECT_NEAR(rec.mu_initial_after, cold.mu[learned.initial()], 1e-9);
 }
 
+TEST(Adaptation, TheStatusForAPersonListsTheRedesignsAndTheStates) {
+  dcm d(gamble_config(0.72, gamble_options()));
+  session_link link(d);
+  std::mt19937_64 world(4);
+  for (std::size_t i = 0; i < 400 && d.generation() == 1; ++i) gamble_mission(link, i, 0.3, world);
+  const nlohmann::json j = nlohmann::json::parse(adaptation_to_json(d.adaptation(), d).dump());
+  const std::string text = adaptation_text(j, true);
+  EXPECT_EQ(text.rfind("supervisor adapted-2 (generation 2), learning on\n", 0), 0u) << text;
+  EXPECT_NE(text.find("\n1 redesign\n"), std::string::npos) << text;
+  EXPECT_NE(text.find("risky ("), std::string::npos) << text;   // what moved
+  EXPECT_NE(text.find("\nrisky "), std::string::npos) << text;  // its row in the state table
+  EXPECT_EQ(adaptation_text(j, false).find("\nrisky "), std::string::npos);
+}
+
 TEST(Adaptation, AnAdaptiveDcmRefusesLoadsAndAutomatonSupervisors) {
   dcm d(gamble_config(0.72, gamble_options()));
   EXPECT_EQ(message_of<model_error>([&] { d.set_supervisor(std::nullopt, ""); }),
@@ -293,6 +311,8 @@ TEST(Adaptation, RequestsAreAnsweredWhileASlowRedesignRuns) {
   }
   ASSERT_GT(during, 20u);
   std::sort(ms.begin(), ms.end());
+  std::cout << "[ slow redesign ] " << during
+            << " missions of another robot during it, the slowest " << ms.back() << " ms\n";
   EXPECT_LT(ms.back(), 250.0) << "a mission took " << ms.back() << " ms during the redesign";
   EXPECT_EQ(srv.model().generation(), 2u);
   srv.stop();
@@ -568,6 +588,19 @@ TEST(JournalCli, EveryAcknowledgedMissionSurvivesKillNineExactlyOnce) {
   tcp_link link("127.0.0.1", port, quick);
   const nlohmann::json a = link.adaptation(false);
   link.close();
+  // What a person sees: musel adapt-status against the same server.
+  std::string status;
+  {
+    const std::string command = musel.string() + " adapt-status 127.0.0.1:" + std::to_string(port);
+    FILE* out = ::popen(command.c_str(), "r");
+    ASSERT_NE(out, nullptr);
+    char buffer[4096];
+    while (std::size_t n = std::fread(buffer, 1, sizeof buffer, out)) status.append(buffer, n);
+    EXPECT_EQ(::pclose(out), 0);
+  }
+  EXPECT_NE(status.find(fmt::format("missions {}, events", acked_missions)), std::string::npos)
+      << status;
+  EXPECT_NE(status.find("journal " + (dir / "journal").string()), std::string::npos) << status;
   ::kill(pid, SIGTERM);
   await_exit(pid, 10);
   EXPECT_EQ(a["missions"].get<std::uint64_t>(), acked_missions);

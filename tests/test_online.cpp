@@ -170,4 +170,78 @@ TEST(DriftTest, BadOptionsAreModelErrors) {
   EXPECT_THROW(online_estimator(g, 1.0), model_error);
 }
 
+// q: two commands c1, c2 and an outcome u, 0.3 each (θ = 0.1), all back to q; the supervisor
+// disables c2. T(q) = 0.9, E(q) = 0.6: the enabled events show 1.5 times their plant costs.
+automaton one_choice() {
+  auto events = std::make_shared<event_table>();
+  const event_id c1 = events->add("c1", true), c2 = events->add("c2", true);
+  const event_id u = events->add("u", false);
+  automaton_builder builder(events, "one-choice");
+  const state_id q = builder.add_state("q", 1.0);
+  builder.set_initial(q);
+  builder.add_transition(q, c1, q, 0.3);
+  builder.add_transition(q, c2, q, 0.3);
+  builder.add_transition(q, u, q, 0.3);
+  return std::move(builder).build();
+}
+
+TEST(DriftBaseline, ASupervisorScalesTheEnabledEventsAndPoolsTheCommands) {
+  const automaton g = one_choice();
+  const state_feedback f{{1, 0, 1}};
+  const drift_baseline b = make_baseline(g, &f);
+  EXPECT_DOUBLE_EQ(b.scale[0], 1.5);
+  EXPECT_DOUBLE_EQ(b.expected[0], 0.45);
+  EXPECT_EQ(b.expected[1], 0.0);
+  EXPECT_DOUBLE_EQ(b.expected[2], 0.45);
+  EXPECT_EQ(b.disabled, (std::vector<unsigned char>{0, 1, 0}));
+  EXPECT_EQ(b.pooled, (std::vector<unsigned char>{1, 1, 0}));
+  EXPECT_EQ(b.outcomes[0], 2u);  // the command pool and u
+  EXPECT_EQ(b.total_outcomes, 2u);
+  // The open plant: nothing scaled, both commands in the pool.
+  const drift_baseline open = make_baseline(g, nullptr);
+  EXPECT_EQ(open.expected, costs_of(g));
+  EXPECT_EQ(open.outcomes[0], 2u);
+}
+
+TEST(DriftBaseline, LearnedCostsUndoTheScaleAndKeepWhatCannotBeSeen) {
+  const automaton g = one_choice();
+  const state_feedback f{{1, 0, 1}};
+  const drift_baseline b = make_baseline(g, &f);
+  const std::vector<double> in_force = costs_of(g);
+  drift_options o{.epsilon = 0.02, .delta = 0.05, .min_visits = 100, .tests_per_window = 10};
+  // As in force: half the visits start c1, half see u. Nothing moves.
+  online_estimator same(g, 0.1, 1000);
+  for (int i = 0; i < 500; ++i) {
+    same.observe_transition(0);
+    same.observe_transition(2);
+  }
+  const auto kept = adapted_costs(same, b, in_force, 100);
+  EXPECT_NEAR(kept[0], 0.3, 1e-15);
+  EXPECT_EQ(kept[1], 0.3);  // disabled: its cost in force
+  EXPECT_NEAR(kept[2], 0.3, 1e-15);
+  EXPECT_NEAR(test_state_drift(same, b, 0, o).drift.statistic, 0.0, 1e-15);
+  // u now ends 60 % of the visits: u 0.54 and the pool 0.36 as observed, 0.36 and 0.24 in
+  // plant costs (÷ 1.5). Both outcomes moved by 0.09.
+  online_estimator moved(g, 0.1, 1000);
+  for (int i = 0; i < 400; ++i) moved.observe_transition(0);
+  for (int i = 0; i < 600; ++i) moved.observe_transition(2);
+  const auto learned = adapted_costs(moved, b, in_force, 100);
+  EXPECT_NEAR(learned[0], 0.24, 1e-15);
+  EXPECT_EQ(learned[1], 0.3);
+  EXPECT_NEAR(learned[2], 0.36, 1e-15);
+  const state_test t = test_state_drift(moved, b, 0, o);
+  EXPECT_TRUE(t.drift.tested);
+  EXPECT_NEAR(t.drift.statistic, 0.09, 1e-15);
+  // h = 0.9·sqrt(ln(2·10·2/0.05)/(2·1000)) = 0.0523; the threshold ε + h = 0.0723 < 0.09.
+  EXPECT_NEAR(t.drift.threshold, 0.02 + 0.9 * std::sqrt(std::log(800.0) / 2000.0), 1e-15);
+  EXPECT_TRUE(t.drift.drifted);
+  EXPECT_DOUBLE_EQ(t.alpha, 0.05 * 2 / (10 * 2));
+  // Too few visits: not tested, nothing learned.
+  online_estimator few(g, 0.1, 1000);
+  for (int i = 0; i < 99; ++i) few.observe_transition(2);
+  EXPECT_FALSE(test_state_drift(few, b, 0, o).drift.tested);
+  EXPECT_EQ(test_state_drift(few, b, 0, o).alpha, 0.0);
+  EXPECT_EQ(adapted_costs(few, b, in_force, 100), in_force);
+}
+
 }  // namespace

@@ -10,6 +10,9 @@
 #include <cmath>
 #include <cstring>
 #include <nlohmann/json.hpp>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #include "musel/dcm/session.hpp"
 #include "musel/error.hpp"
@@ -129,7 +132,7 @@ dcm_learner::dcm_learner(dcm& d, adaptation_options options, std::optional<state
     throw model_error("adaptation: the synthesis needs at least one policy evaluation");
   for (state_id q = 0; q < plant_.num_states(); ++q) last_[q].state = q;
   std::vector<double> costs(plant_.costs().begin(), plant_.costs().end());
-  install(policy ? *policy : permissive(plant_), std::move(costs), 1);
+  install(prepare(policy ? *policy : permissive(plant_), std::move(costs), std::nullopt), 1);
   if (!policy) policy_.reset();
   mu_designed_ = mu_initial(in_force_, policy_, dcm_.conv());
   if (!o_.state_dir.empty()) {
@@ -176,26 +179,33 @@ std::size_t dcm_learner::period() const {
   return std::max<std::size_t>(1, span / std::max<std::size_t>(o_.drift.tests_per_window, 1));
 }
 
-void dcm_learner::install(const state_feedback& policy, std::vector<double> costs,
-                          std::uint64_t generation) {
-  // Lock held (or construction). States whose enabled set changes start their window anew.
+dcm_learner::prepared dcm_learner::prepare(state_feedback policy, std::vector<double> costs,
+                                           const std::optional<state_feedback>& in_force) const {
+  prepared p{std::move(policy), std::move(costs), plant_, {}, {}};
+  p.plant.set_costs(p.costs);
+  p.baseline = make_baseline(p.plant, &p.policy);
   const auto& offsets = plant_.offsets();
-  for (state_id q = 0; q < plant_.num_states(); ++q) {
-    bool changed = false;
-    for (std::size_t t = offsets[q]; t < offsets[q + 1] && !changed; ++t) {
-      const bool before = !policy_ || policy_->enabled[t] != 0;
-      changed = before != (policy.enabled[t] != 0);
-    }
-    if (!changed) continue;
+  for (state_id q = 0; q < plant_.num_states(); ++q)
+    for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t)
+      if ((!in_force || in_force->enabled[t] != 0) != (p.policy.enabled[t] != 0)) {
+        p.changed.push_back(q);
+        break;
+      }
+  return p;
+}
+
+void dcm_learner::install(prepared p, std::uint64_t generation) {
+  // Lock held (or construction). States whose enabled set changes start their window anew.
+  for (state_id q : p.changed) {
     changed_at_[q] = generation;
     est_.forget(q);
     since_test_[q] = 0;
     last_[q] = state_drift{.state = q};
   }
-  policy_ = policy;
-  in_force_.set_costs(costs);
-  costs_in_force_ = std::move(costs);
-  baseline_ = make_baseline(in_force_, &*policy_);
+  policy_ = std::move(p.policy);
+  in_force_ = std::move(p.plant);
+  costs_in_force_ = std::move(p.costs);
+  baseline_ = std::move(p.baseline);
 }
 
 void dcm_learner::count(std::uint64_t generation, std::span<const outcome_code> outcomes) {
@@ -269,7 +279,8 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
     if (t.drift.drifted) moved.push_back({q, t.drift.visits, t.drift.statistic, t.drift.threshold});
   }
   due_.clear();
-  if (moved.empty() || redesign_running_) return;
+  if ((moved.empty() && !requested_) || redesign_running_) return;
+  requested_ = false;
 
   redesign_running_ = true;
   redesign_record r;
@@ -279,14 +290,14 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
   r.mu_initial_designed = mu_designed_;
   std::vector<double> costs = adapted_costs(est_, baseline_, costs_in_force_, o_.drift.min_visits);
   const std::optional<state_feedback> old_policy = policy_;
-  std::string moved_text;
+  std::string moved_text = r.moved.empty() ? "nothing (requested)" : "";
   for (const moved_state& m : r.moved)
     moved_text += fmt::format("{}{} ({:.3f} > {:.3f})", moved_text.empty() ? "" : ", ",
                               plant_.state_name(m.state), m.statistic, m.threshold);
   lock.unlock();
 
   // Off the lock: missions keep being counted, robots keep being answered.
-  std::optional<state_feedback> policy;
+  std::optional<prepared> next;
   std::shared_ptr<const dcm_supervisor> compiled;
   try {
     if (o_.before_redesign) o_.before_redesign();
@@ -304,9 +315,9 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
                                     s.warnings.empty() ? "" : ": " + s.warnings.front()));
     r.mu_initial_before = mu_initial(g, old_policy, dcm_.conv());
     r.mu_initial_after = g.initial() == no_state ? 0.0 : s.mu[g.initial()];
-    policy = std::move(s.policy);
     compiled =
-        dcm_.compile(supervisor(*policy), fmt::format("adapted-{}", dcm_.generation() + 1), costs);
+        dcm_.compile(supervisor(s.policy), fmt::format("adapted-{}", dcm_.generation() + 1), costs);
+    next = prepare(std::move(s.policy), std::move(costs), old_policy);
     r.ok = true;
   } catch (const std::exception& e) {
     r.ok = false;
@@ -316,7 +327,7 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
   lock.lock();
   if (r.ok) {
     r.generation = dcm_.publish(compiled);
-    install(*policy, std::move(costs), r.generation);
+    install(std::move(*next), r.generation);
     mu_designed_ = r.mu_initial_after;
     log(
         fmt::format("redesign after mission {}: {} moved; generation {} (mu(initial) {:.6f} -> "
@@ -399,19 +410,31 @@ void dcm_learner::replay(std::uint8_t type, std::span<const std::byte> payload) 
     std::memcpy(costs.data(), payload.data() + at, n_transitions * sizeof(double));
     dcm_.publish(dcm_.compile(supervisor(f), fmt::format("adapted-{}", r.generation), costs),
                  r.generation);
-    install(f, std::move(costs), r.generation);
+    install(prepare(f, std::move(costs), policy_), r.generation);
     mu_designed_ = r.mu_initial_after;
   }
   redesigns_.push_back(std::move(r));
 }
 
 void dcm_learner::worker() {
+#ifdef _OPENMP
+  omp_set_num_threads(std::max(1, o_.redesign_threads));  // this thread's parallel regions only
+#endif
   std::unique_lock lock(m_);
   for (;;) {
-    cv_.wait(lock, [&] { return stopping_ || !due_.empty(); });
+    cv_.wait(lock, [&] { return stopping_ || !due_.empty() || requested_; });
     if (stopping_) return;
     test_due_and_redesign(lock);
   }
+}
+
+void dcm_learner::request_redesign() {
+  std::unique_lock lock(m_);
+  requested_ = true;
+  if (o_.synchronous)
+    test_due_and_redesign(lock);
+  else
+    cv_.notify_one();
 }
 
 bool dcm_learner::redesigning() const {
@@ -441,7 +464,9 @@ adaptation_status dcm_learner::status() const {
                                                    (2.0 * static_cast<double>(s.recent_visits[q])));
   }
   s.estimate.resize(plant_.num_transitions());
-  for (std::size_t t = 0; t < s.estimate.size(); ++t) s.estimate[t] = est_.estimate(t);
+  for (state_id q = 0; q < n; ++q)
+    for (std::size_t t = plant_.offsets()[q]; t < plant_.offsets()[q + 1]; ++t)
+      s.estimate[t] = est_.estimate(q, t);
   s.expected = baseline_.expected;
   s.costs_in_force = costs_in_force_;
   s.redesigns = redesigns_;

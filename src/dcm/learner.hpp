@@ -32,11 +32,24 @@ class dcm_learner {
   void commit(std::uint64_t generation, std::span<const outcome_code> outcomes);
   adaptation_status status() const;
   bool redesigning() const;
+  /// A redesign from the current estimate, drifted or not.
+  void request_redesign();
 
  private:
   void count(std::uint64_t generation, std::span<const outcome_code> outcomes);
   void test_due_and_redesign(std::unique_lock<std::mutex>& lock);
-  void install(const state_feedback& policy, std::vector<double> costs, std::uint64_t generation);
+  // A supervisor to put in force, prepared without the lock (the plant does not change, and
+  // only one redesign runs at a time), installed with it in time linear in what changed.
+  struct prepared {
+    state_feedback policy;
+    std::vector<double> costs;
+    automaton plant;  // with those costs
+    drift_baseline baseline;
+    std::vector<state_id> changed;  // states whose enabled set differs from the one in force
+  };
+  prepared prepare(state_feedback policy, std::vector<double> costs,
+                   const std::optional<state_feedback>& in_force) const;
+  void install(prepared p, std::uint64_t generation);
   void replay(std::uint8_t type, std::span<const std::byte> payload);
   void journal_redesign(const redesign_record& r, const state_feedback* policy,
                         std::span<const double> costs);
@@ -69,6 +82,7 @@ class dcm_learner {
   std::uint64_t missions_ = 0, events_ = 0, tests_ = 0, replayed_ = 0;
   double alpha_spent_ = 0.0;
   bool redesign_running_ = false;
+  bool requested_ = false;
   std::string paused_;
   std::uint64_t not_journaled_ = 0;
   std::vector<std::byte> buffer_;  // a record's payload, reused

@@ -155,6 +155,11 @@ adaptation_status dcm::adaptation() const {
   return learner_->status();
 }
 
+void dcm::redesign() {
+  if (!learner_) throw model_error("this DCM does not adapt (start it with --adapt)");
+  learner_->request_redesign();
+}
+
 std::uint64_t dcm::publish(std::shared_ptr<const dcm_supervisor> c, std::uint64_t generation) {
   auto m = std::const_pointer_cast<dcm_supervisor>(std::move(c));
   std::lock_guard lock(mutex_);

@@ -86,6 +86,12 @@ double online_estimator::estimate(std::size_t t) const {
   return n ? (1.0 - theta_) * static_cast<double>(in_window_[t]) / static_cast<double>(n) : 0.0;
 }
 
+double online_estimator::estimate(state_id q, std::size_t t) const {
+  if (window_ == 0) return all_.estimate(t);
+  const std::size_t n = ring_[q].size();
+  return n ? (1.0 - theta_) * static_cast<double>(in_window_[t]) / static_cast<double>(n) : 0.0;
+}
+
 std::vector<double> online_estimator::costs(unvisited_fallback fallback) const {
   // With a window, all_ has seen nothing: its costs are the fallback everywhere.
   std::vector<double> c = all_.costs(fallback);
@@ -194,11 +200,11 @@ state_test test_state_drift(const online_estimator& est, const drift_baseline& b
   for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
     if (b.disabled[t]) continue;
     if (b.pooled[t]) {
-      pool_estimate += est.estimate(t);
+      pool_estimate += est.estimate(q, t);
       pool_expected += b.expected[t];
       continue;
     }
-    r.drift.statistic = std::max(r.drift.statistic, std::abs(est.estimate(t) - b.expected[t]));
+    r.drift.statistic = std::max(r.drift.statistic, std::abs(est.estimate(q, t) - b.expected[t]));
   }
   r.drift.statistic = std::max(r.drift.statistic, std::abs(pool_estimate - pool_expected));
   const double m = static_cast<double>(std::max<std::size_t>(b.total_outcomes, 1));
@@ -226,12 +232,12 @@ std::vector<double> adapted_costs(const online_estimator& est, const drift_basel
     for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
       if (b.disabled[t]) continue;
       if (b.pooled[t]) {
-        pool_estimate += est.estimate(t);
+        pool_estimate += est.estimate(q, t);
         pool_in_force += in_force[t];
         ++pool_size;
         continue;
       }
-      c[t] = est.estimate(t) / b.scale[q];
+      c[t] = est.estimate(q, t) / b.scale[q];
     }
     if (pool_size > 0) {
       const double pool = pool_estimate / b.scale[q];

@@ -32,6 +32,9 @@ struct adaptation_options {
   std::filesystem::path state_dir;
   /// fdatasync the journal at every mission's end (off only in benchmarks that say so).
   bool sync_journal = true;
+  /// Threads the worker's synthesis may use (OpenMP). 1 by default: on a small machine the
+  /// other core answers the robots meanwhile.
+  int redesign_threads = 1;
   /// Redesign on the thread that ended the mission, before its reset is answered: the same
   /// swaps for the same missions (the experiment). Off (the server): on a worker thread.
   bool synchronous = false;

@@ -165,6 +165,10 @@ class dcm {
   /// Whether it was built with `adapt`, and what it has learned (model_error if not adaptive).
   bool adaptive() const noexcept { return learner_ != nullptr; }
   adaptation_status adaptation() const;
+  /// Redesigns from what has been learned so far, whatever the drift tests say (an operator's
+  /// choice, and benchmarks): on the worker thread, or before returning when synchronous.
+  /// model_error if not adaptive.
+  void redesign();
 
  private:
   friend class dcm_session;

@@ -38,6 +38,8 @@ class online_estimator {
   std::size_t recent_visits(state_id q) const;
   /// The estimate of transition t (0 at an unvisited state).
   double estimate(std::size_t t) const;
+  /// The same, for t a transition of state q (no search for its source).
+  double estimate(state_id q, std::size_t t) const;
   /// Costs for every transition, with the fallback at unvisited states.
   std::vector<double> costs(unvisited_fallback fallback) const;
 
