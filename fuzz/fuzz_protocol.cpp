@@ -1,6 +1,8 @@
 // libFuzzer target for the DCM's protocol (docs/protocol.md): every input line goes to one
 // connection on the robot plant; each must get exactly one reply, a JSON object with a
-// "type", and nothing may throw, crash or hang. "load" is disabled (it would read files).
+// "type", and nothing may throw, crash or hang. "load" is disabled (it would read files). The
+// DCM adapts (synchronously, small windows), so counting, tests, redesigns and the
+// "adaptation" reply are fuzzed too.
 #include <cstdint>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
@@ -20,6 +22,11 @@ musel::dcm& robot_dcm() {
     c.plant = musel::build_plant(musel::read_model(dir + "plant.yaml"));
     musel::apply_costs(c.plant, musel::read_costs_csv(dir + "costs.csv"));
     c.decide = musel::decide_mode::sample;
+    musel::adaptation_options o;
+    o.window = 40;
+    o.drift.min_visits = 20;
+    o.synchronous = true;
+    c.adapt = o;
     return c;
   }());
   return d;

@@ -339,7 +339,7 @@ std::vector<std::uint64_t> journaled_run(const std::filesystem::path& dir, std::
   return d.adaptation().visits;
 }
 
-TEST(Journal, ARestartReplaysEveryMissionAndRedesign) {
+TEST(AdaptiveJournal, ARestartReplaysEveryMissionAndRedesign) {
   const auto dir = scratch_dir("state");
   const auto visits = journaled_run(dir, 300, 0.3, 1);  // drifts: one redesign
   std::vector<std::string> log;
@@ -355,7 +355,7 @@ TEST(Journal, ARestartReplaysEveryMissionAndRedesign) {
   EXPECT_NE(log.back().find("replayed 300 missions"), std::string::npos) << log.back();
 }
 
-TEST(Journal, ATornTailIsCutAndTheMissionsBeforeItKept) {
+TEST(AdaptiveJournal, ATornTailIsCutAndTheMissionsBeforeItKept) {
   const auto dir = scratch_dir("state");
   journaled_run(dir, 40, 0.8, 2);
   const auto file = dir / "journal";
@@ -372,7 +372,7 @@ TEST(Journal, ATornTailIsCutAndTheMissionsBeforeItKept) {
       << log.front();
 }
 
-TEST(Journal, ABitFlipCutsTheJournalAtTheCorruptRecord) {
+TEST(AdaptiveJournal, ABitFlipCutsTheJournalAtTheCorruptRecord) {
   const auto dir = scratch_dir("state");
   journaled_run(dir, 40, 0.8, 3);
   const auto file = dir / "journal";
@@ -398,7 +398,7 @@ TEST(Journal, ABitFlipCutsTheJournalAtTheCorruptRecord) {
   EXPECT_EQ(std::filesystem::file_size(file), size - 30 * record);
 }
 
-TEST(Journal, AJournalOfAnotherModelIsRefusedNamingTheMismatch) {
+TEST(AdaptiveJournal, AJournalOfAnotherModelIsRefusedNamingTheMismatch) {
   const auto dir = scratch_dir("state");
   journaled_run(dir, 5, 0.8, 4);
   dcm_server_config c = gamble_config(0.72, journaled(dir, nullptr));
@@ -412,7 +412,7 @@ TEST(Journal, AJournalOfAnotherModelIsRefusedNamingTheMismatch) {
   EXPECT_NE(m.find("'fine' in the journal, 'calm_end' here"), std::string::npos) << m;
 }
 
-TEST(Journal, ASecondDcmOnTheSameDirectoryIsRefused) {
+TEST(AdaptiveJournal, ASecondDcmOnTheSameDirectoryIsRefused) {
   const auto dir = scratch_dir("state");
   dcm first(gamble_config(0.72, journaled(dir, nullptr)));
   const std::string m =
@@ -422,7 +422,7 @@ TEST(Journal, ASecondDcmOnTheSameDirectoryIsRefused) {
       << m;
 }
 
-TEST(Journal, AFullDiskPausesLearningAndTheRobotsAreStillServed) {
+TEST(AdaptiveJournal, AFullDiskPausesLearningAndTheRobotsAreStillServed) {
   // In a child process: the file-size limit stands in for a full disk (EFBIG, as ENOSPC).
   const auto dir = scratch_dir("state");
   const pid_t child = fork();
@@ -494,7 +494,7 @@ struct walker {
   }
 };
 
-TEST(JournalCli, EveryAcknowledgedMissionSurvivesKillNineExactlyOnce) {
+TEST(AdaptiveJournalCli, EveryAcknowledgedMissionSurvivesKillNineExactlyOnce) {
   const std::filesystem::path musel = musel_binary();
   if (!std::filesystem::exists(musel)) GTEST_SKIP() << "no musel binary at " << musel;
   const auto dir = scratch_dir("state");
