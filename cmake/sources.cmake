@@ -39,6 +39,7 @@ set(MUSEL_SOURCES
   src/dcm/client.cpp
   src/dcm/learner.cpp
   src/dcm/journal.cpp
+  src/dcm/auth.cpp
 )
 
 # musel::robot, the paper's application: the robot's scenario and mission simulator, mission

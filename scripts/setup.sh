@@ -8,7 +8,7 @@ packages=(
   libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox graphviz
-  libenki-dev libasio-dev zlib1g-dev
+  libenki-dev libasio-dev libssl-dev zlib1g-dev
 )
 # Optional extras for fuzzing (clang/libFuzzer); `scripts/setup.sh --fuzz`.
 if [[ "${1:-}" == "--fuzz" ]]; then packages+=(clang libclang-rt-14-dev); fi

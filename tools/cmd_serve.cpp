@@ -33,6 +33,7 @@ struct serve_args {
   adaptation_options adaptation;
   std::string rule = "optimal";
   std::optional<std::filesystem::path> state_dir;
+  std::optional<std::filesystem::path> auth;
   common_options common;
 };
 
@@ -85,6 +86,11 @@ void run_serve(const serve_args& a) {
   o.stop_after_sessions = a.sessions;
   o.max_sessions = a.max_sessions;
   o.allow_load = !a.no_load;
+  if (a.auth) {
+    std::vector<std::string> warnings;
+    o.auth = std::make_shared<const dcm_auth>(dcm_auth::read(*a.auth, &warnings));
+    for (const std::string& w : warnings) warn(a.common, w);
+  }
   if (!a.common.quiet)
     o.log = [](std::string_view line) { std::cerr << "musel serve: " << line << '\n'; };
 
@@ -145,8 +151,7 @@ void register_serve(CLI::App& app) {
   add_convention_option(*cmd, a->convention,
                         "Closed-loop costs for --decide best: redistribute or selfloop");
   cmd->add_option("--host", a->host,
-                  "Address to listen on (loopback by default: the protocol has no "
-                  "authentication)")
+                  "Address to listen on (loopback by default; any other needs --auth)")
       ->capture_default_str();
   cmd->add_option("--port", a->port, "TCP port; 0 picks a free one (printed)")
       ->check(CLI::Range(0u, 65535u))
@@ -156,6 +161,9 @@ void register_serve(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_flag("--no-load", a->no_load, "Refuse 'load' requests (no supervisor hot swap)");
+  cmd->add_option("--auth", a->auth,
+                  "Tokens and roles (docs/deployment.md): sessions must present one; needed to "
+                  "listen on anything but loopback");
   cmd->add_flag("--adapt", a->adapt,
                 "Learn the event costs from the robots' missions and redesign the supervisor "
                 "when they drift (docs/adaptation.md)");
@@ -190,6 +198,7 @@ void register_serve(CLI::App& app) {
 namespace {
 struct adapt_status_args {
   std::string address;
+  std::optional<std::filesystem::path> token_file;
   bool states = false;
   double timeout = 10.0;
   common_options common;
@@ -200,6 +209,7 @@ void run_adapt_status(const adapt_status_args& a) {
   tcp_link_options lo;
   lo.connect_timeout = lo.timeout =
       std::chrono::milliseconds(static_cast<long long>(a.timeout * 1000.0));
+  lo.token = client_token(a.token_file);
   tcp_link link(host, port, lo);
   const nlohmann::json j = link.adaptation(a.states || a.common.json);
   link.close();
@@ -218,6 +228,8 @@ void register_adapt_status(CLI::App& app) {
       "Print what an adaptive DCM (musel serve --adapt) has learned and redesigned");
   cmd->add_option("address", a->address, "HOST:PORT of the DCM")->required();
   cmd->add_flag("--states", a->states, "Also a row per visited state (the JSON always has them)");
+  cmd->add_option("--token-file", a->token_file,
+                  "An operator token for a DCM started with --auth (default: $MUSEL_TOKEN)");
   cmd->add_option("--timeout", a->timeout, "Seconds to wait for the DCM")
       ->check(CLI::Range(0.001, 86400.0))
       ->capture_default_str();

@@ -36,6 +36,7 @@ struct robot_args {
   std::optional<std::size_t> snapshot_mission;
   std::size_t reconnect = 0;
   double timeout = 10.0;
+  std::optional<std::filesystem::path> token_file;
   bool verbose = false;
   common_options common;
 };
@@ -91,10 +92,12 @@ void run_robot(const robot_args& a) {
           m.dcm_errors ? fmt::format(", {} refused by the DCM", m.dcm_errors) : std::string());
     missions.push_back(arena_mission_summary_json(m));
   };
+  const std::string token = client_token(a.token_file);
   bool first = true;
   auto connect = [&]() -> std::unique_ptr<dcm_link> {
     tcp_link_options lo;
     lo.timeout = std::chrono::milliseconds(static_cast<long long>(a.timeout * 1000.0));
+    lo.token = token;
     std::unique_ptr<tcp_link> link;
     try {
       link = std::make_unique<tcp_link>(host, port, lo);
@@ -165,6 +168,8 @@ void register_robot(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--timeout", a->timeout, "Seconds to wait for the DCM's answer")
       ->capture_default_str();
+  cmd->add_option("--token-file", a->token_file,
+                  "The token for a DCM started with --auth (default: $MUSEL_TOKEN)");
   cmd->add_flag("-v,--verbose", a->verbose, "Print every event as it happens (stderr)");
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_robot(*a); });

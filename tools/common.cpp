@@ -1,6 +1,8 @@
 #include "common.hpp"
 
 #include <fmt/format.h>
+#include <cstdlib>
+#include <fstream>
 #include <iostream>
 
 #include "musel/measure/measure.hpp"
@@ -52,6 +54,21 @@ CLI::Option* add_convention_option(CLI::App& cmd, std::string& value, const std:
 }
 
 // "host:port" (IPv6 literals in brackets: "[::1]:5000").
+std::string client_token(const std::optional<std::filesystem::path>& file) {
+  if (!file) {
+    const char* env = std::getenv("MUSEL_TOKEN");
+    return env ? std::string(env) : std::string();
+  }
+  std::ifstream in(*file);
+  std::string token;
+  if (!in || !std::getline(in, token))
+    throw usage_error(fmt::format("--token-file {}: cannot read a token from it", file->string()));
+  while (!token.empty() && (token.back() == '\r' || token.back() == ' ')) token.pop_back();
+  if (token.empty())
+    throw usage_error(fmt::format("--token-file {}: its first line is empty", file->string()));
+  return token;
+}
+
 std::pair<std::string, std::uint16_t> parse_address(const std::string& text,
                                                     std::string_view what) {
   const auto colon = text.rfind(':');

@@ -55,6 +55,11 @@ void write_output(const automaton& g, const std::filesystem::path& file);
 /// A value formatted for tables: shortest round-trip representation.
 std::string number(double v);
 
+/// The token a client sends to a DCM started with --auth: the first line of `file` when given
+/// (usage_error if it cannot be read or is empty), else $MUSEL_TOKEN, else "" (none). Never on
+/// the command line itself, where `ps` would show it.
+std::string client_token(const std::optional<std::filesystem::path>& file);
+
 /// "host:port" (IPv6 literals in brackets: "[::1]:5000"); a usage_error names `what` (the
 /// option or argument) otherwise.
 std::pair<std::string, std::uint16_t> parse_address(const std::string& text, std::string_view what);

@@ -98,6 +98,16 @@ struct tcp_link::impl {
       fail(fmt::format("refused: {}", string_of(hello, "message")));
     if (string_of(hello, "type") != "hello")
       fail("the server did not greet with a hello line (not a DCM?)");
+    if (string_of(hello, "auth") == "required") {
+      if (o.token.empty())
+        fail("the DCM needs a token (musel robot --token-file FILE, or MUSEL_TOKEN)");
+      send(json{{"type", "hello"}, {"token", o.token}}.dump());
+      greeting = read_line(o.connect_timeout);
+      hello = json::parse(greeting, nullptr, false);
+      if (hello.is_discarded() || !hello.is_object() || string_of(hello, "type") != "hello")
+        fail(fmt::format("the DCM refused the token: {}",
+                         hello.is_object() ? string_of(hello, "message") : greeting));
+    }
     session = unsigned_of(hello, "session").value_or(0);
     next_id = 1;
   }

@@ -27,8 +27,8 @@ ojson nullable(const std::string& s) {
   return s.empty() ? ojson(nullptr) : ojson(s);
 }
 
-const std::vector<std::string> request_types{"reset", "event",      "decide", "stats",
-                                             "load",  "adaptation", "bye"};
+const std::vector<std::string> request_types{"hello", "reset", "event",      "decide",
+                                             "stats", "load",  "adaptation", "bye"};
 
 struct request_error {
   dcm_error code;
@@ -250,13 +250,34 @@ std::string adaptation_text(const nlohmann::json& j, bool states) {
   return out;
 }
 
-dcm_connection::dcm_connection(dcm& d, bool allow_load, std::size_t max_line)
-    : dcm_(d), session_(d), allow_load_(allow_load), max_line_(max_line) {}
+dcm_connection::dcm_connection(dcm& d, bool allow_load, std::size_t max_line, const dcm_auth* auth)
+    : dcm_(d), session_(d), allow_load_(allow_load), max_line_(max_line), auth_(auth) {
+  if (!auth_) principal_ = dcm_principal{"", dcm_role::operator_};
+}
 
 std::string dcm_connection::greeting() const {
+  if (auth_ && !principal_) {
+    // Nothing about the model before the token: only what it takes to send one.
+    ojson j;
+    j["type"] = "hello";
+    j["protocol"] = dcm_protocol_version;
+    j["auth"] = "required";
+    j["session"] = session_.id();
+    j["max_line"] = max_line_;
+    return dump(j);
+  }
+  return full_greeting();
+}
+
+std::string dcm_connection::full_greeting() const {
   ojson j;
   j["type"] = "hello";
   j["protocol"] = dcm_protocol_version;
+  j["auth"] = auth_ ? "token" : "none";
+  if (auth_) {
+    j["name"] = principal_->name;
+    j["role"] = to_string(principal_->role);
+  }
   j["model"] = dcm_.model_name();
   j["supervisor"] = nullable(session_.supervisor_name());
   j["generation"] = session_.generation();
@@ -305,7 +326,34 @@ std::string dcm_connection::handle(std::string_view line) {
       has_id = true;
     }
     const std::string& type = string_field(request, "type");
-    if (type == "reset") {
+    if (!principal_) {
+      // --auth: the first request proves a token, or the connection ends.
+      auto it = request.find("token");
+      std::optional<dcm_principal> who;
+      if (type == "hello" && it != request.end() && it->is_string())
+        who = auth_->check(it->get_ref<const std::string&>());
+      if (!who) {
+        closing_ = refused_ = true;
+        throw request_error{
+            dcm_error::unauthorized,
+            type != "hello"
+                ? "this server needs a token: send {\"type\":\"hello\",\"token\":...} first"
+                : "the token is not valid here"};
+      }
+      principal_ = std::move(who);
+    }
+    const bool operator_role = principal_->role == dcm_role::operator_;
+    auto require_operator = [&](std::string_view what) {
+      if (!operator_role)
+        throw request_error{dcm_error::forbidden,
+                            fmt::format("{} needs the operator role; this session is robot '{}'",
+                                        what, principal_->name)};
+    };
+    if (type == "hello") {
+      const auto j = ojson::parse(full_greeting());
+      for (auto& [key, value] : j.items()) reply[key] = value;
+      reply["ok"] = true;
+    } else if (type == "reset") {
       auto it = request.find("seed");
       if (it == request.end()) throw request_error{dcm_error::missing_field, "missing 'seed'"};
       if (!it->is_number_unsigned())
@@ -342,8 +390,12 @@ std::string dcm_connection::handle(std::string_view line) {
       else
         server["adaptation"] = nullptr;
       reply["session"] = std::move(session);
-      reply["server"] = std::move(server);
+      if (operator_role)
+        reply["server"] = std::move(server);
+      else
+        reply["server"] = nullptr;  // a robot sees its own session only
     } else if (type == "load") {
+      require_operator("load");
       const std::string& path = string_field(request, "supervisor");
       if (!allow_load_)
         throw request_error{dcm_error::load_failed,
@@ -364,6 +416,7 @@ std::string dcm_connection::handle(std::string_view line) {
       reply["generation"] = generation;
       reply["applies"] = "at each session's next reset";
     } else if (type == "adaptation") {
+      require_operator("adaptation");
       if (!dcm_.adaptive())
         throw request_error{dcm_error::not_adaptive,
                             "this server does not adapt: start it with musel serve --adapt"};
@@ -388,7 +441,16 @@ std::string dcm_connection::handle(std::string_view line) {
     }
   } catch (const request_error& e) {
     reply = ojson();
-    state_reply(session_.refuse(e.code, e.message));
+    if (e.code == dcm_error::unauthorized) {
+      // No state: nothing about the model before a valid token.
+      session_.refuse(e.code, e.message);
+      reply["type"] = "error";
+      reply["ok"] = false;
+      reply["code"] = to_string(e.code);
+      reply["message"] = e.message;
+    } else {
+      state_reply(session_.refuse(e.code, e.message));
+    }
   } catch (const std::exception& e) {
     // Out of memory or a bug: answer and keep the connection rather than drop the robot.
     reply = ojson();

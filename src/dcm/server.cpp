@@ -67,7 +67,7 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
     std::error_code ec;
     const auto peer = socket.remote_endpoint(ec);
     remote = ec ? std::string("?") : endpoint_text(peer);
-    proto.emplace(*srv.d, srv.o.allow_load, srv.o.max_line);
+    proto.emplace(*srv.d, srv.o.allow_load, srv.o.max_line, srv.o.auth.get());
   }
 
   impl& srv;
@@ -83,6 +83,8 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
   bool writing = false;
   bool finished = false;  // answered "bye": no more reading, close once written
   bool closed = false;
+  bool refused = false;  // no valid token: close a little after the reply
+  std::optional<asio::steady_timer> linger;
 
   void start() {
     std::error_code ec;
@@ -124,8 +126,17 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
         line.append(p, chunk);
         if (nl) {
           const std::uint64_t generation = srv.d->generation();
+          const bool known = proto->principal().has_value();
           queue(proto->handle(line));
           line.clear();
+          if (!known && proto->principal())
+            srv.log(fmt::format("session {} is {} '{}'", proto->session().id(),
+                                to_string(proto->principal()->role), proto->principal()->name));
+          if (proto->refused()) {
+            refused = true;
+            srv.log(fmt::format("session {} refused ({}): no valid token", proto->session().id(),
+                                remote));  // never the token itself
+          }
           if (srv.d->generation() != generation)
             srv.log(fmt::format("session {} loaded supervisor '{}' (generation {})",
                                 proto->session().id(), srv.d->supervisor_name(),
@@ -148,7 +159,13 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
   void write() {
     if (writing || closed) return;
     if (pending.empty()) {
-      if (finished) close();
+      if (finished && refused && !linger) {
+        linger.emplace(socket.get_executor());
+        linger->expires_after(srv.o.unauthorized_delay);
+        linger->async_wait([self = shared_from_this()](std::error_code) { self->close(); });
+      } else if (finished && !refused) {
+        close();
+      }
       return;
     }
     sending.swap(pending);
@@ -171,6 +188,7 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
   void close() {
     if (closed) return;
     closed = true;
+    if (linger) linger->cancel();
     std::error_code ec;
     socket.shutdown(tcp::socket::shutdown_both, ec);
     socket.close(ec);
@@ -283,6 +301,12 @@ void dcm_server::start() {
                                            s.o.host, ec ? ec.message() : "no address"));
     endpoint = results.begin()->endpoint();
   }
+  if (!s.o.auth && !endpoint.address().is_loopback())
+    throw std::runtime_error(fmt::format(
+        "refusing to listen on {} without --auth: anyone who can reach it could drive the "
+        "robots and change their supervisor; give --auth FILE (docs/deployment.md) or listen "
+        "on 127.0.0.1",
+        where));
   auto fail = [&](std::error_code e) {
     std::error_code ignored;
     s.acceptor.close(ignored);

@@ -91,6 +91,10 @@ std::string_view to_string(dcm_error e) {
       return "server_full";
     case dcm_error::not_adaptive:
       return "not_adaptive";
+    case dcm_error::unauthorized:
+      return "unauthorized";
+    case dcm_error::forbidden:
+      return "forbidden";
   }
   return "?";
 }

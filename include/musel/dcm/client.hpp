@@ -22,6 +22,8 @@ struct tcp_link_options {
   std::chrono::milliseconds timeout{10000};
   /// The longest line accepted from the server (the greeting lists every event).
   std::size_t max_line = 16u << 20;
+  /// The token to send when the server asks for one (musel serve --auth); never logged.
+  std::string token;
 };
 
 /// What the DCM answered to a load.

@@ -7,6 +7,7 @@
 #include <string>
 #include <string_view>
 
+#include "musel/dcm/auth.hpp"
 #include "musel/dcm/session.hpp"
 
 namespace musel {
@@ -35,7 +36,10 @@ class dcm_connection {
  public:
   /// Opens a session on `d` (which must outlive the connection). `allow_load`: whether
   /// "load" requests may replace the DCM's supervisor; `max_line` is announced in the greeting.
-  explicit dcm_connection(dcm& d, bool allow_load = true, std::size_t max_line = dcm_max_line);
+  /// With `auth` (which must outlive the connection) the first request must be a hello with a
+  /// valid token; the token's role then limits the requests (docs/protocol.md).
+  explicit dcm_connection(dcm& d, bool allow_load = true, std::size_t max_line = dcm_max_line,
+                          const dcm_auth* auth = nullptr);
 
   /// The hello line (without the newline).
   std::string greeting() const;
@@ -46,6 +50,11 @@ class dcm_connection {
   std::string line_too_long(std::size_t limit);
   /// True once a "bye" has been answered: the server closes after sending the reply.
   bool closing() const noexcept { return closing_; }
+  /// True after a request without a valid token: closing() too, and the server waits a
+  /// little before it closes, to slow down guessing.
+  bool refused() const noexcept { return refused_; }
+  /// Who the session is (after its hello; without auth, an unnamed operator).
+  const std::optional<dcm_principal>& principal() const noexcept { return principal_; }
 
   dcm_session& session() noexcept { return session_; }
   const dcm_session& session() const noexcept { return session_; }
@@ -56,6 +65,10 @@ class dcm_connection {
   bool allow_load_;
   std::size_t max_line_;
   bool closing_ = false;
+  bool refused_ = false;
+  const dcm_auth* auth_;
+  std::optional<dcm_principal> principal_;
+  std::string full_greeting() const;
 };
 
 }  // namespace musel

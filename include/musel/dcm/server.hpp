@@ -37,6 +37,11 @@ struct dcm_server_options {
   std::size_t stop_after_sessions = 0;
   /// Whether "load" requests may replace the supervisor.
   bool allow_load = true;
+  /// Tokens and roles (docs/deployment.md); none: every session may do everything, and the
+  /// server listens on a loopback address only (start() refuses another).
+  std::shared_ptr<const dcm_auth> auth;
+  /// How long a connection refused for its token waits before it is closed.
+  std::chrono::milliseconds unauthorized_delay{1000};
   /// Called on the server's thread for each session opened or closed, supervisor loaded and
   /// accept failure, with one line of text (no newline). The library itself never prints.
   std::function<void(std::string_view)> log;
@@ -56,7 +61,8 @@ class dcm_server {
 
   /// Binds, listens and starts the I/O thread; connections are accepted once it returns.
   /// Throws std::runtime_error naming the address ("cannot listen on 127.0.0.1:7000:
-  /// Address already in use") and std::logic_error when called twice.
+  /// Address already in use", or a non-loopback address without `auth`) and std::logic_error
+  /// when called twice.
   void start();
   /// Closes the listener and every connection (their sessions end) and joins the thread.
   /// Safe from any thread but the server's own (its log callback), and more than once.

@@ -58,6 +58,8 @@ enum class dcm_error : unsigned char {
   load_failed,       ///< a new supervisor could not be loaded; the old one stays
   server_full,       ///< the server has as many sessions as it allows; the connection closes
   not_adaptive,      ///< an "adaptation" request to a server started without --adapt
+  unauthorized,      ///< no valid token in the first request (--auth); the connection closes
+  forbidden,         ///< the session's role may not make this request (a robot's "load")
 };
 /// The code as on the wire ("impossible_event", ...); "" for none.
 std::string_view to_string(dcm_error e);

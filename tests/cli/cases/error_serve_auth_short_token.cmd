@@ -1,0 +1,1 @@
+serve --model examples/robot/plant.yaml --decide uniform --auth tests/cli/data/auth-short-token.yaml

@@ -1,0 +1,3 @@
+musel-auth: 1
+tokens:
+  - {name: robot-1, role: robot, token: tooshort}
