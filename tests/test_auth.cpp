@@ -137,7 +137,7 @@ TEST(AuthProtocol, ARobotCannotSwitchTheFleetsSupervisor) {
   EXPECT_EQ(hello["name"], "robot-1");
   EXPECT_TRUE(hello.contains("events"));
   const json load = json::parse(
-      robot.handle(json{{"type", "load"}, {"supervisor", robot_file("plant.yaml")}}.dump()));
+      robot.handle(json{{"type", "load"}, {"inline", read_file(robot_file("plant.yaml"))}}.dump()));
   EXPECT_EQ(load["code"], "forbidden");
   EXPECT_EQ(load["message"], "load needs the operator role; this session is robot 'robot-1'");
   EXPECT_EQ(d.generation(), 1u);
@@ -150,7 +150,7 @@ TEST(AuthProtocol, ARobotCannotSwitchTheFleetsSupervisor) {
   dcm_connection op(d, true, dcm_max_line, &a);
   op.handle(json{{"type", "hello"}, {"token", operator_token}}.dump());
   const json loaded = json::parse(
-      op.handle(json{{"type", "load"}, {"supervisor", robot_file("spec-s1.yaml")}}.dump()));
+      op.handle(json{{"type", "load"}, {"inline", read_file(robot_file("spec-s1.yaml"))}}.dump()));
   EXPECT_EQ(loaded["type"], "loaded") << loaded.dump();
   EXPECT_EQ(d.generation(), 2u);
 }

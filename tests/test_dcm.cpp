@@ -629,12 +629,12 @@ TEST(DcmTcp, ALoadedSupervisorTakesOverAtTheNextReset) {
   write_file_atomically(s1_file, to_yaml(s1_supervisor(plant)));
   const fs::path bad_file = scratch / "bad.yaml";
   write_file_atomically(bad_file, "musel: 1\nname: x\nevents:\n  - {name: serch}\nautomata: [\n");
-  dcm_server srv(config(decide_mode::sample), {.port = 0});
+  dcm_server srv(config(decide_mode::sample), {.port = 0, .load = {.folder = scratch}});
   srv.start();
   tcp_link robot("127.0.0.1", srv.port(), quick());
   tcp_link other("127.0.0.1", srv.port(), quick());
-  const nlohmann::json loaded = parse(
-      other.request(nlohmann::json{{"type", "load"}, {"supervisor", s1_file.string()}}.dump()));
+  const nlohmann::json loaded =
+      parse(other.request(nlohmann::json{{"type", "load"}, {"supervisor", "S1.yaml"}}.dump()));
   EXPECT_EQ(loaded["type"], "loaded") << loaded.dump();
   EXPECT_EQ(loaded["supervisor"], "S1");
   EXPECT_EQ(loaded["generation"], 2);
@@ -651,11 +651,13 @@ TEST(DcmTcp, ALoadedSupervisorTakesOverAtTheNextReset) {
   EXPECT_EQ(r.decision, "avoid_enemy");
   EXPECT_TRUE(r.supervisor_state.has_value());
   EXPECT_EQ(robot.report("fight_enemy").error, "disabled_event");
-  // A bad file: load_failed with the located message, S1 stays.
-  const nlohmann::json failed = parse(
-      other.request(nlohmann::json{{"type", "load"}, {"supervisor", bad_file.string()}}.dump()));
+  // A bad file: load_failed saying where (not what: a file's content is not quoted), S1 stays.
+  const nlohmann::json failed =
+      parse(other.request(nlohmann::json{{"type", "load"}, {"supervisor", "bad.yaml"}}.dump()));
   EXPECT_EQ(failed["code"], "load_failed");
-  EXPECT_NE(failed["message"].get<std::string>().find(bad_file.string() + ":"), std::string::npos)
+  EXPECT_EQ(failed["message"],
+            "'bad.yaml' is not a supervisor file: malformed at line 6 (details in the server's "
+            "log)")
       << failed.dump();
   const nlohmann::json stats = parse(other.request(R"({"type":"stats"})"));
   EXPECT_EQ(stats["server"]["supervisor"], "S1");
@@ -665,9 +667,8 @@ TEST(DcmTcp, ALoadedSupervisorTakesOverAtTheNextReset) {
   dcm_server locked(config(decide_mode::sample), {.port = 0, .allow_load = false});
   locked.start();
   tcp_link l("127.0.0.1", locked.port(), quick());
-  EXPECT_EQ(
-      code_of(l.request(nlohmann::json{{"type", "load"}, {"supervisor", s1_file.string()}}.dump())),
-      "load_failed");
+  EXPECT_EQ(code_of(l.request(nlohmann::json{{"type", "load"}, {"supervisor", "S1.yaml"}}.dump())),
+            "load_failed");
 }
 
 TEST(DcmTcp, TheSameSeedGivesTheSameDecisionsInProcessAndOverTcp) {

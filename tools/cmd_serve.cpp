@@ -34,6 +34,8 @@ struct serve_args {
   std::string rule = "optimal";
   std::optional<std::filesystem::path> state_dir;
   std::optional<std::filesystem::path> auth;
+  std::optional<std::filesystem::path> supervisors;
+  std::size_t max_supervisor_bytes = std::size_t{64} << 20;
   common_options common;
 };
 
@@ -86,6 +88,12 @@ void run_serve(const serve_args& a) {
   o.stop_after_sessions = a.sessions;
   o.max_sessions = a.max_sessions;
   o.allow_load = !a.no_load;
+  if (a.supervisors) {
+    if (!std::filesystem::is_directory(*a.supervisors))
+      throw usage_error(fmt::format("--supervisors {}: not a folder", a.supervisors->string()));
+    o.load.folder = *a.supervisors;
+  }
+  o.load.max_bytes = a.max_supervisor_bytes;
   if (a.auth) {
     std::vector<std::string> warnings;
     o.auth = std::make_shared<const dcm_auth>(dcm_auth::read(*a.auth, &warnings));
@@ -161,6 +169,14 @@ void register_serve(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_flag("--no-load", a->no_load, "Refuse 'load' requests (no supervisor hot swap)");
+  cmd->add_option("--supervisors", a->supervisors,
+                  "The folder 'load' may name supervisor files of (plain names only); without "
+                  "it, supervisors are loaded inline only");
+  cmd->add_option(
+         "--max-supervisor-bytes", a->max_supervisor_bytes,
+         "The largest supervisor file 'load' reads (inline ones are bounded by the line limit)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_option("--auth", a->auth,
                   "Tokens and roles (docs/deployment.md): sessions must present one; needed to "
                   "listen on anything but loopback");

@@ -283,18 +283,29 @@ dcm_reply tcp_link::decide(std::span<const std::string> offered) {
   return call(dump(j));
 }
 
-dcm_load_reply tcp_link::load(const std::string& file) {
-  const nlohmann::json reply = nlohmann::json::parse(
-      request(nlohmann::json{{"type", "load"}, {"supervisor", file}}.dump()), nullptr, false);
+namespace {
+dcm_load_reply loaded_reply(const std::string& line, const std::string& what) {
+  const nlohmann::json reply = nlohmann::json::parse(line, nullptr, false);
   if (reply.is_discarded() || !reply.is_object())
     throw dcm_unavailable("the DCM's answer to load is not a JSON object");
   if (reply.value("type", "") != "loaded")
-    throw model_error(fmt::format("the DCM did not load {}: {}", file,
+    throw model_error(fmt::format("the DCM did not load {}: {}", what,
                                   reply.value("message", std::string("no message"))));
   dcm_load_reply r;
   r.supervisor = reply.value("supervisor", "");
   r.generation = reply.value("generation", std::uint64_t{0});
   return r;
+}
+}  // namespace
+
+dcm_load_reply tcp_link::load(const std::string& name) {
+  return loaded_reply(request(nlohmann::json{{"type", "load"}, {"supervisor", name}}.dump()), name);
+}
+
+dcm_load_reply tcp_link::load_inline(const std::string& text, const std::string& name) {
+  nlohmann::json j{{"type", "load"}, {"inline", text}};
+  if (!name.empty()) j["name"] = name;
+  return loaded_reply(request(j.dump()), name.empty() ? "an inline supervisor" : name);
 }
 
 nlohmann::json tcp_link::adaptation(bool per_state) {

@@ -4,10 +4,13 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <vector>
 
 #include "musel/error.hpp"
+#include "musel/io/supervisor_file.hpp"
 #include "util/text.hpp"
 
 namespace musel {
@@ -300,7 +303,134 @@ std::string dcm_connection::line_too_long(std::size_t limit) {
   return dump(reply);
 }
 
+namespace {
+
+// A file of the supervisors folder by plain name, read within the size cap; refusals name the
+// kind of problem only.
+struct load_refusal {
+  std::string message;
+};
+
+std::string read_named_supervisor(const dcm_load_options& o, const std::string& name,
+                                  std::filesystem::path& file) {
+  namespace fs = std::filesystem;
+  if (o.folder.empty())
+    throw load_refusal{
+        "this server loads no supervisor files (no --supervisors DIR): send it "
+        "inline ({\"type\":\"load\",\"inline\":...})"};
+  const bool plain = !name.empty() && name.size() <= 255 && name.front() != '.' &&
+                     name.find_first_not_of(
+                         "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz"
+                         "0123456789._-") == std::string::npos;
+  if (!plain)
+    throw load_refusal{
+        "a supervisor is named by a plain file name of the supervisors folder "
+        "(letters, digits, '.', '_', '-'; no '/', not starting with '.')"};
+  file = o.folder / name;
+  std::error_code ec;
+  const fs::file_status link = fs::symlink_status(file, ec);
+  if (ec || !fs::exists(link)) throw load_refusal{fmt::format("no supervisor '{}'", name)};
+  if (fs::is_symlink(link)) {
+    const fs::path target = fs::weakly_canonical(file, ec);
+    const fs::path folder = fs::weakly_canonical(o.folder, ec);
+    const auto [f, t] = std::mismatch(folder.begin(), folder.end(), target.begin(), target.end());
+    if (ec || f != folder.end())
+      throw load_refusal{fmt::format("'{}' links out of the supervisors folder: refused", name)};
+  }
+  if (!fs::is_regular_file(file, ec))
+    throw load_refusal{fmt::format("'{}' is not a regular file: refused", name)};
+  const auto size = fs::file_size(file, ec);
+  if (ec) throw load_refusal{fmt::format("'{}' cannot be read", name)};
+  if (size > o.max_bytes)
+    throw load_refusal{
+        fmt::format("'{}' is larger than {} bytes: refused unread", name, o.max_bytes)};
+  // One byte more than it says: a file that grows meanwhile is caught by the check below.
+  std::ifstream in(file, std::ios::binary);
+  std::string text(static_cast<std::size_t>(size) + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  if (in.bad()) throw load_refusal{fmt::format("'{}' cannot be read", name)};
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  if (text.size() > o.max_bytes)
+    throw load_refusal{
+        fmt::format("'{}' is larger than {} bytes: refused unread", name, o.max_bytes)};
+  return text;
+}
+
+// Runs off the I/O thread: read or take the text, parse, check against the plant, compile
+// (for best: solve), publish.
+dcm_load_result run_load(dcm& d, const dcm_load_options& o, const std::string& name,
+                         const std::optional<std::string>& inline_text) {
+  dcm_load_result r;
+  const std::string what = inline_text ? "an inline supervisor" : fmt::format("'{}'", name);
+  try {
+    std::filesystem::path file;
+    const std::string text = inline_text ? *inline_text : read_named_supervisor(o, name, file);
+    const std::string source = inline_text ? std::string("inline supervisor") : file.string();
+    supervisor s = parse_supervisor(d.plant(), text, source);
+    std::string label = inline_text ? (name.empty() ? std::string("inline") : name)
+                                    : std::filesystem::path(name).stem().string();
+    if (const auto* a = std::get_if<automaton>(&s); a && !a->name().empty() && name.empty())
+      label = a->name();
+    else if (a && !a->name().empty() && !inline_text)
+      label = a->name();
+    r.generation = d.set_supervisor(std::move(s), label);
+    r.ok = true;
+    r.log = fmt::format("loaded {} as '{}' (generation {})", what, label, r.generation);
+  } catch (const load_refusal& e) {
+    r.code = dcm_error::load_failed;
+    r.message = e.message;
+    r.log = fmt::format("load of {} refused: {}", what, e.message);
+  } catch (const parse_error& e) {
+    r.code = dcm_error::load_failed;
+    const diagnostic& first = e.diagnostics().front();
+    // A client's own text may be quoted back; a file's may not (it could be any file).
+    r.message = inline_text ? std::string(e.what())
+                            : fmt::format(
+                                  "{} is not a supervisor file: malformed at line {} "
+                                  "(details in the server's log)",
+                                  what, first.line);
+    r.log = fmt::format("load of {} failed: {}", what, e.what());
+  } catch (const model_error& e) {
+    r.code = dcm_error::load_failed;
+    r.message = inline_text ? std::string(e.what())
+                            : fmt::format(
+                                  "{} is not a supervisor of this plant (details in the "
+                                  "server's log)",
+                                  what);
+    r.log = fmt::format("load of {} failed: {}", what, e.what());
+  } catch (const std::exception& e) {
+    r.code = dcm_error::load_failed;
+    r.message = fmt::format("{} could not be loaded (details in the server's log)", what);
+    r.log = fmt::format("load of {} failed: {}", what, e.what());
+  }
+  return r;
+}
+
+}  // namespace
+
 std::string dcm_connection::handle(std::string_view line) {
+  auto r = handle_or_defer(line);
+  if (auto* reply = std::get_if<std::string>(&r)) return std::move(*reply);
+  return finish(std::get<deferred>(r).run());
+}
+
+std::string dcm_connection::finish(const dcm_load_result& r) {
+  ojson reply;
+  if (r.ok) {
+    reply["type"] = "loaded";
+    reply["ok"] = true;
+    reply["supervisor"] = nullable(dcm_.supervisor_name());
+    reply["generation"] = r.generation;
+    reply["applies"] = "at each session's next reset";
+  } else {
+    state_reply(reply, session_, session_.refuse(r.code, r.message));
+  }
+  if (r.has_id) reply["id"] = r.id;
+  return dump(reply);
+}
+
+std::variant<std::string, dcm_connection::deferred> dcm_connection::handle_or_defer(
+    std::string_view line) {
   if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
   ojson reply;
   ojson id;
@@ -396,25 +526,23 @@ std::string dcm_connection::handle(std::string_view line) {
         reply["server"] = nullptr;  // a robot sees its own session only
     } else if (type == "load") {
       require_operator("load");
-      const std::string& path = string_field(request, "supervisor");
+      std::optional<std::string> inline_text;
+      std::string name;
+      if (request.contains("inline")) {
+        inline_text = string_field(request, "inline");
+        if (request.contains("name")) name = string_field(request, "name");
+      } else {
+        name = string_field(request, "supervisor");
+      }
       if (!allow_load_)
         throw request_error{dcm_error::load_failed,
                             "this server does not load supervisors (started with --no-load)"};
-      std::uint64_t generation = 0;
-      try {
-        generation = dcm_.load_supervisor(path);
-      } catch (const parse_error& e) {
-        throw request_error{dcm_error::load_failed, e.what()};
-      } catch (const model_error& e) {
-        throw request_error{dcm_error::load_failed, fmt::format("{}: {}", path, e.what())};
-      } catch (const std::exception& e) {
-        throw request_error{dcm_error::load_failed, fmt::format("{}: {}", path, e.what())};
-      }
-      reply["type"] = "loaded";
-      reply["ok"] = true;
-      reply["supervisor"] = nullable(dcm_.supervisor_name());
-      reply["generation"] = generation;
-      reply["applies"] = "at each session's next reset";
+      return deferred{[&d = dcm_, o = load_, name, inline_text, id, has_id] {
+        dcm_load_result r = run_load(d, o, name, inline_text);
+        r.id = id;
+        r.has_id = has_id;
+        return r;
+      }};
     } else if (type == "adaptation") {
       require_operator("adaptation");
       if (!dcm_.adaptive())

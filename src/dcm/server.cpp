@@ -36,6 +36,7 @@ struct dcm_server::impl {
   std::shared_ptr<dcm> d;
   dcm_server_options o;
   asio::io_context io;
+  asio::thread_pool loads{1};  // loads off the I/O thread; joined before io goes
   tcp::acceptor acceptor{io};
   asio::steady_timer retry{io};
   std::thread thread;
@@ -68,6 +69,7 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
     const auto peer = socket.remote_endpoint(ec);
     remote = ec ? std::string("?") : endpoint_text(peer);
     proto.emplace(*srv.d, srv.o.allow_load, srv.o.max_line, srv.o.auth.get());
+    proto->set_load_options(srv.o.load);
   }
 
   impl& srv;
@@ -84,6 +86,8 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
   bool finished = false;  // answered "bye": no more reading, close once written
   bool closed = false;
   bool refused = false;  // no valid token: close a little after the reply
+  bool busy = false;     // this session's load runs on the worker
+  std::string backlog;   // what arrived after the load's line, handled once it is done
   std::optional<asio::steady_timer> linger;
 
   void start() {
@@ -95,7 +99,7 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
   }
 
   void read() {
-    if (reading || finished || closed) return;
+    if (reading || finished || closed || busy) return;
     if (pending.size() + sending.size() > srv.o.max_pending_output) return;  // resumed by write
     reading = true;
     socket.async_read_some(asio::buffer(buffer),
@@ -112,6 +116,10 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
   }
 
   void consume(const char* p, std::size_t n) {
+    if (busy) {
+      backlog.append(p, n);
+      return;
+    }
     const std::size_t limit = srv.o.max_line;
     while (n > 0 && !finished) {
       const char* nl = static_cast<const char*>(std::memchr(p, '\n', n));
@@ -125,10 +133,16 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
       } else {
         line.append(p, chunk);
         if (nl) {
-          const std::uint64_t generation = srv.d->generation();
           const bool known = proto->principal().has_value();
-          queue(proto->handle(line));
+          auto handled = proto->handle_or_defer(line);
           line.clear();
+          if (auto* job = std::get_if<dcm_connection::deferred>(&handled)) {
+            // The rest of the input waits for the load's reply, so replies stay in order.
+            backlog.assign(nl + 1, n - chunk - 1);
+            start_load(std::move(job->run));
+            return;
+          }
+          queue(std::get<std::string>(handled));
           if (!known && proto->principal())
             srv.log(fmt::format("session {} is {} '{}'", proto->session().id(),
                                 to_string(proto->principal()->role), proto->principal()->name));
@@ -137,10 +151,6 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
             srv.log(fmt::format("session {} refused ({}): no valid token", proto->session().id(),
                                 remote));  // never the token itself
           }
-          if (srv.d->generation() != generation)
-            srv.log(fmt::format("session {} loaded supervisor '{}' (generation {})",
-                                proto->session().id(), srv.d->supervisor_name(),
-                                srv.d->generation()));
           if (proto->closing()) finished = true;
         }
       }
@@ -148,6 +158,25 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
       p = nl + 1;
       n -= chunk + 1;
     }
+  }
+
+  void start_load(std::function<dcm_load_result()> run) {
+    busy = true;
+    asio::post(srv.loads, [self = shared_from_this(), run = std::move(run)] {
+      dcm_load_result r = run();
+      asio::post(self->srv.io, [self, r = std::move(r)] { self->loaded(r); });
+    });
+  }
+
+  void loaded(const dcm_load_result& r) {
+    if (closed) return;
+    srv.log(fmt::format("session {}: {}", proto->session().id(), r.log));
+    busy = false;
+    queue(proto->finish(r));
+    std::string rest;
+    rest.swap(backlog);
+    consume(rest.data(), rest.size());
+    read();
   }
 
   void queue(const std::string& reply) {

@@ -94,4 +94,12 @@ supervisor read_supervisor(const automaton& plant, const std::filesystem::path& 
   return build_plant(read_model(file));
 }
 
+supervisor parse_supervisor(const automaton& plant, const std::string& text,
+                            const std::string& source) {
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  if (!j.is_discarded() && j.is_object() && j.contains("enabled") && !j.contains("automata"))
+    return state_feedback_from_names(plant, policy_names(j, source));
+  return build_plant(parse_model_yaml(text, source));
+}
+
 }  // namespace musel

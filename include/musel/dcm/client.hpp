@@ -50,10 +50,14 @@ class tcp_link final : public dcm_link {
   dcm_reply reset(std::uint64_t seed) override;
   dcm_reply report(std::string_view event, std::span<const std::string> offered = {}) override;
   dcm_reply decide(std::span<const std::string> offered = {}) override;
-  /// Asks the DCM to load the supervisor in `file` (a path the server reads; docs/protocol.md
-  /// "load"), taken at each session's next reset. Throws dcm_unavailable as every request,
-  /// and model_error with the DCM's message when it refuses.
-  dcm_load_reply load(const std::string& file);
+  /// Asks the DCM to load the supervisor `name` of its supervisors folder (musel serve
+  /// --supervisors DIR; docs/protocol.md "Load"), taken at each session's next reset. Needs
+  /// an operator session. Throws dcm_unavailable as every request, and model_error with the
+  /// DCM's message when it refuses.
+  dcm_load_reply load(const std::string& name);
+  /// The same with the supervisor's text in the request (a policy JSON or a model), named
+  /// `name` in the DCM's greetings and stats ("": its automaton's name, else "inline").
+  dcm_load_reply load_inline(const std::string& text, const std::string& name = {});
   /// The DCM's adaptation state (the `adaptation` reply, docs/protocol.md); `per_state` false
   /// asks for the summary only. Throws model_error with the DCM's message when it refuses
   /// (a server without --adapt).

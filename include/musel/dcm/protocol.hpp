@@ -3,9 +3,13 @@
 /// (docs/protocol.md). The TCP server frames lines and hands them here; tests can drive a
 /// connection directly.
 #include <cstddef>
+#include <filesystem>
+#include <functional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <string_view>
+#include <variant>
 
 #include "musel/dcm/auth.hpp"
 #include "musel/dcm/session.hpp"
@@ -26,6 +30,26 @@ nlohmann::ordered_json adaptation_to_json(const adaptation_status& s, const dcm&
 /// person: the summary, the redesigns as a table and, with `states`, a row per visited state.
 std::string adaptation_text(const nlohmann::json& reply, bool states);
 
+/// Where `load` may take supervisors from (docs/protocol.md, "Load"): files in `folder`, by
+/// plain name (empty: no file loads), or inline in the request.
+struct dcm_load_options {
+  std::filesystem::path folder;
+  /// The largest supervisor file (64 MiB): a larger one, or a device, is refused unread.
+  std::size_t max_bytes = std::size_t{64} << 20;
+};
+
+/// What a load did, computed off the I/O thread (dcm_connection::handle_or_defer) and turned
+/// into the reply on it (dcm_connection::finish).
+struct dcm_load_result {
+  bool ok = false;
+  std::uint64_t generation = 0;
+  dcm_error code = dcm_error::none;
+  std::string message;  ///< for the client: says what kind of problem, quotes no file content
+  std::string log;      ///< for the server's log: what was loaded, or the full located error
+  nlohmann::ordered_json id;
+  bool has_id = false;
+};
+
 /// One connection: its session and the translation of requests and replies. A malformed or
 /// refused request gets an error reply and changes nothing; the connection stays usable.
 ///
@@ -44,8 +68,18 @@ class dcm_connection {
   /// The hello line (without the newline).
   std::string greeting() const;
   /// The reply to one request line (without its newline; a final '\r' is ignored). Never
-  /// throws for bad input.
+  /// throws for bad input. A load runs here too (see handle_or_defer for a server).
   std::string handle(std::string_view line);
+  /// As handle, except that a load is returned as a job: run it on another thread, then give
+  /// its result to finish() on this connection's thread for the reply. Other sessions are
+  /// answered meanwhile; this one's later requests should wait (replies stay in order).
+  struct deferred {
+    std::function<dcm_load_result()> run;
+  };
+  std::variant<std::string, deferred> handle_or_defer(std::string_view line);
+  std::string finish(const dcm_load_result& result);
+  /// Where loads come from (default: inline only).
+  void set_load_options(dcm_load_options o) { load_ = std::move(o); }
   /// The error reply for a line longer than the limit (counted as an error).
   std::string line_too_long(std::size_t limit);
   /// True once a "bye" has been answered: the server closes after sending the reply.
@@ -68,6 +102,7 @@ class dcm_connection {
   bool refused_ = false;
   const dcm_auth* auth_;
   std::optional<dcm_principal> principal_;
+  dcm_load_options load_;
   std::string full_greeting() const;
 };
 

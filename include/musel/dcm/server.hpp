@@ -35,8 +35,11 @@ struct dcm_server_options {
   std::size_t max_pending_output = 1 << 20;
   /// Stop by itself once this many sessions have ended (0: never). For scripts and tests.
   std::size_t stop_after_sessions = 0;
-  /// Whether "load" requests may replace the supervisor.
+  /// Whether "load" requests may replace the supervisor, and where from (--supervisors DIR,
+  /// a size cap; inline always). A load runs on a worker thread: other sessions are answered
+  /// meanwhile, the loading session's next requests wait for its reply.
   bool allow_load = true;
+  dcm_load_options load;
   /// Tokens and roles (docs/deployment.md); none: every session may do everything, and the
   /// server listens on a loopback address only (start() refuses another).
   std::shared_ptr<const dcm_auth> auth;

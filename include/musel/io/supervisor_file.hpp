@@ -27,5 +27,9 @@ nlohmann::ordered_json state_feedback_to_json(const automaton& plant, const stat
 /// as state feedback, otherwise a model file (the plant of that model) as an automaton
 /// supervisor. Throws parse_error or model_error.
 supervisor read_supervisor(const automaton& plant, const std::filesystem::path& file);
+/// The same from text (`source` names it in diagnostics): a policy JSON, else a model in
+/// musel's YAML or JSON. Throws parse_error or model_error.
+supervisor parse_supervisor(const automaton& plant, const std::string& text,
+                            const std::string& source);
 
 }  // namespace musel

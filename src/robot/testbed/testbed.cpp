@@ -290,7 +290,9 @@ evaluation fleet_engine::evaluate(const std::vector<engine_contender>& contender
   dcm_server_config c;
   c.plant = costed_plant;
   c.decide = decide_mode::sample;
-  dcm_server server(std::move(c));
+  dcm_server_options so;
+  so.load.folder = folder_->path();  // the operator names the files it writes there
+  dcm_server server(std::move(c), std::move(so));
   server.start();
   tcp_link operator_link("127.0.0.1", server.port());
   evaluation ev;
@@ -310,7 +312,7 @@ evaluation fleet_engine::evaluate(const std::vector<engine_contender>& contender
         write_file_atomically(file, state_feedback_json(plant_, std::get<state_feedback>(*e.sup)));
       }
       try {
-        operator_link.load(file.string());
+        operator_link.load(file.filename().string());
       } catch (const model_error& x) {
         throw model_error(fmt::format("test bed: {}", x.what()));
       }
