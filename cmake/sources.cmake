@@ -39,6 +39,7 @@ set(MUSEL_SOURCES
   src/dcm/client.cpp
   src/dcm/learner.cpp
   src/dcm/journal.cpp
+  src/dcm/dcm_policy.cpp
 )
 
 # musel::robot, the paper's application: the robot's scenario and mission simulator, mission
@@ -54,6 +55,7 @@ set(MUSEL_ROBOT_SOURCES
   src/robot/enki/runner.cpp
   src/robot/testbed/testbed.cpp
   src/robot/experiment/experiment.cpp
+  src/robot/experiment/adaptation.cpp
   src/robot/report/gnuplot.cpp
   src/robot/report/snapshot.cpp
   src/robot/report/paper.cpp

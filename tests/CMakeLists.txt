@@ -102,6 +102,7 @@ if(MUSEL_BUILD_ROBOT)
   musel_add_robot_test(test_paper test_paper.cpp)
   musel_add_robot_test(test_enki test_enki.cpp)
   musel_add_robot_test(test_testbed test_testbed.cpp)
+  musel_add_robot_test(test_experiment_adapt test_experiment_adapt.cpp)
 endif()
 
 # The DCM and the robot as two processes on loopback, killed DCM included (tests/loopback/).

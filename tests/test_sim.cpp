@@ -450,6 +450,8 @@ TEST(ScenarioChange, TheShippedDriftScenarioReadsAndChanges) {
   ASSERT_TRUE(s.change.has_value());
   EXPECT_EQ(s.change->after_mission, 600u);
   const std::vector<std::pair<std::string, double>> scale = {{"enemy_rate", 3.0},
+                                                             {"win_at_full", 0.6},
+                                                             {"win_at_empty", 0.5},
                                                              {"gripper_fault_rate", 4.0}};
   EXPECT_EQ(s.change->scale, scale);
   EXPECT_EQ(s.enemy_rate, plain.enemy_rate);  // before the change: the shipped scenario
@@ -458,6 +460,8 @@ TEST(ScenarioChange, TheShippedDriftScenarioReadsAndChanges) {
   EXPECT_FALSE(after.change.has_value());
   EXPECT_DOUBLE_EQ(after.enemy_rate, 3 * plain.enemy_rate);
   EXPECT_DOUBLE_EQ(after.gripper_fault_rate, 4 * plain.gripper_fault_rate);
+  EXPECT_DOUBLE_EQ(after.win_at_full, 0.6 * plain.win_at_full);
+  EXPECT_DOUBLE_EQ(after.win_at_empty, 0.5 * plain.win_at_empty);
   EXPECT_EQ(after.blue_unit_rate, plain.blue_unit_rate);
   EXPECT_EQ(after.supply_success, plain.supply_success);
   EXPECT_FALSE(changed(plain).change.has_value());  // no change: the scenario as it is

@@ -23,6 +23,9 @@ struct paper_args {
   bool no_figures = false;
   std::string engine = "simulator";
   std::optional<std::filesystem::path> arena;
+  std::optional<std::filesystem::path> drift_scenario;
+  bool no_adaptation = false;
+  std::size_t stationary_missions = paper_options{}.adaptation_stationary_missions;
   common_options common;
 };
 
@@ -53,6 +56,22 @@ void run_paper_command(const paper_args& a) {
         fmt::format("{}: no plant.yaml there (run from the repository root, or "
                     "pass --robot DIR)",
                     a.robot.generic_string()));
+  o.adaptation = !a.no_adaptation;
+  o.adaptation_stationary_missions = a.stationary_missions;
+  if (a.drift_scenario) {
+    if (a.no_adaptation)
+      throw usage_error("--drift-scenario and --no-adaptation exclude each other");
+    o.drift_scenario = *a.drift_scenario;
+  }
+  if (o.adaptation) {
+    const std::filesystem::path drift =
+        a.drift_scenario ? *a.drift_scenario : a.robot / "scenario-drift.yaml";
+    if (!std::filesystem::exists(drift))
+      throw usage_error(fmt::format(
+          "{}: no such file: the adaptation experiment needs a scenario with a change (pass "
+          "--drift-scenario FILE, or --no-adaptation to leave the experiment out)",
+          drift.generic_string()));
+  }
   o.on_progress = [&](const paper_progress& p) {
     if (!show) return;
     if (p.total == 0) {
@@ -106,6 +125,13 @@ void register_paper(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--arena", a->arena,
                   "Arena scenario of the Enki test bed (default: ROBOT_DIR/arena.yaml)");
+  cmd->add_option("--drift-scenario", a->drift_scenario,
+                  "Scenario with a change for the adaptation experiment (default: "
+                  "ROBOT_DIR/scenario-drift.yaml)");
+  cmd->add_flag("--no-adaptation", a->no_adaptation, "Leave the adaptation experiment out");
+  cmd->add_option("--stationary-missions", a->stationary_missions,
+                  "Missions of the adaptation experiment's stationary run (false redesigns)")
+      ->capture_default_str();
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_paper_command(*a); });
 }

@@ -1,7 +1,9 @@
 # The battlefield of examples/robot/scenario.yaml, which changes after 600 missions: from mission
-# 600 on the enemy is met three times as often and the gripper fails four times as often
-# (docs/scenario-format.md, "change"; why these factors: examples/robot/README.md). The model
-# never sees these numbers: it only sees the events.
+# 600 on the enemy is met three times as often and is stronger (a fight is won with probability
+# 0.1 + 0.47 b at battery level b instead of 0.2 + 0.75 b, below the 2/3 a fight needs at any
+# level), and the gripper fails four times as often (docs/scenario-format.md, "change"; why
+# these factors: examples/robot/README.md). The model never sees these numbers: it only sees
+# the events.
 musel-scenario: 1
 name: supply-and-combat-drift
 time_unit: minute
@@ -43,4 +45,4 @@ mission:
 
 change:                  # missions 0..599 as above; from mission 600 on:
   after_mission: 600
-  scale: {enemy_rate: 3, gripper_fault_rate: 4}
+  scale: {enemy_rate: 3, win_at_full: 0.6, win_at_empty: 0.5, gripper_fault_rate: 4}

@@ -598,6 +598,170 @@ std::string enki_report_section(const paper_result& r, bool figures_drawn) {
   return md;
 }
 
+// The adaptation experiment (docs/adaptation.md, "The experiment").
+std::string change_text(const adaptation_experiment_result& a) {
+  std::string out;
+  for (const auto& [field, factor] : a.change)
+    out += fmt::format("{}{} ×{}", out.empty() ? "" : ", ", field, factor);
+  return out;
+}
+
+std::string swaps_text(const adaptation_experiment_result& a) {
+  if (a.swaps.empty()) return "none";
+  std::string out;
+  for (const adaptation_swap& s : a.swaps)
+    out += fmt::format("{}{}", out.empty() ? "" : ", ", s.mission);
+  return out;
+}
+
+std::string missions_list(const std::vector<std::size_t>& v) {
+  if (v.empty()) return "none";
+  std::string out;
+  for (std::size_t m : v) out += fmt::format("{}{}", out.empty() ? "" : ", ", m);
+  return out;
+}
+
+std::vector<std::string> adaptation_header(const adaptation_experiment_result& a) {
+  return {"contender",
+          fmt::format("cumulative after the change ({} missions)", a.missions - a.change_at),
+          "per mission", "robots lost after the change",
+          fmt::format("cumulative, all {} missions", a.missions)};
+}
+
+std::vector<std::vector<std::string>> adaptation_rows(const adaptation_experiment_result& a) {
+  std::vector<std::vector<std::string>> rows;
+  const double n = static_cast<double>(a.missions - a.change_at);
+  for (const adaptation_contender& c : a.contenders)
+    rows.push_back({c.name, f2(c.cumulative_after_change), f4(c.cumulative_after_change / n),
+                    fmt::format("{}", c.robots_lost_after_change),
+                    f2(c.cumulative.empty() ? 0.0 : c.cumulative.back())});
+  return rows;
+}
+
+std::string delay_text(const adaptation_experiment_result& a) {
+  return a.detection_delay ? fmt::format("{} missions", *a.detection_delay)
+                           : std::string("none (no redesign after the change)");
+}
+
+std::string adaptation_gp(const adaptation_experiment_result& a, const std::string& stem) {
+  std::string s = fmt::format(
+      "# The adaptation experiment from {0}.csv (musel paper): cumulative performance of the\n"
+      "# fixed S*, the adaptive DCM, the oracle and the open plant over the same missions; the\n"
+      "# change and each swap of the adaptive DCM's supervisor marked. Run in this folder: "
+      "gnuplot {0}.gp\n"
+      "if (!exists(\"outfile\")) outfile = \"{0}.png\"\n",
+      stem);
+  s += "set terminal pngcairo size 1000,600 font \"Sans,11\"\n"
+       "set output outfile\n"
+       "set datafile separator \",\"\n"
+       "set termoption noenhanced\n"
+       "set key left top\n"
+       "set grid\n"
+       "set xlabel \"mission\"\n"
+       "set ylabel \"cumulative performance (sum of chi over the states entered)\"\n";
+  s += fmt::format(
+      "set title \"Adaptation: the world changes after mission {} (seed {}, common random "
+      "numbers)\\n{}\"\n",
+      a.change_at, a.seed, change_text(a));
+  s += fmt::format(
+      "set arrow from {0}, graph 0 to {0}, graph 1 nohead lw 2 lc rgb \"#cc0000\"\n"
+      "set label \"change\" at {0}, graph 0.04 right offset -0.5,0 textcolor rgb \"#cc0000\"\n",
+      a.change_at);
+  for (std::size_t i = 0; i < a.swaps.size(); ++i)
+    s += fmt::format(
+        "set arrow from {0}, graph 0 to {0}, graph 1 nohead lw 1 dt 2 lc rgb \"#009e73\"\n"
+        "set label \"swap\" at {0}, graph {1} left offset 0.5,0 textcolor rgb \"#009e73\"\n",
+        a.swaps[i].mission, 0.04 + 0.04 * static_cast<double>(i % 4));
+  const std::vector<std::string> colours = {"#e69f00", "#009e73", "#000000", "#9400d3"};
+  std::string plot;
+  for (std::size_t i = 0; i < a.contenders.size(); ++i) {
+    const auto& c = a.contenders[i];
+    const std::string style = c.key == "oracle"     ? "lw 2 dt 2"
+                              : c.key == "adaptive" ? "lw 3"
+                                                    : "lw 2";
+    plot += fmt::format("{}\"{}.csv\" using 1:{} with lines {} lc rgb \"{}\" title {}",
+                        plot.empty() ? "plot " : ", \\\n     ", stem, i + 2, style,
+                        colours[i % colours.size()], detail::gnuplot_double_quoted(c.name));
+  }
+  return s + plot + "\n";
+}
+
+std::string adaptation_report_section(const paper_result& r, bool figures_drawn) {
+  const adaptation_experiment_result& a = *r.adaptation;
+  const adaptation_options& ad = a.adapt;
+  const std::size_t after = a.missions - a.change_at;
+  std::string md = "## Adaptation: a world that changes\n\n";
+  md += fmt::format(
+      "On-line adaptation (docs/adaptation.md in the musel sources) on `{}`: the world of "
+      "scenario.yaml for missions 0–{}, then {} from mission {} on. {} missions from seed {}, "
+      "every contender over the same ones (common random numbers). **Fixed S\\*** is the "
+      "optimum of the costs identified from {} open-plant missions before the change (seed {}), "
+      "kept throughout; the **adaptive DCM** starts from it, counts every mission it serves "
+      "(in process, `decide uniform`, synchronous redesigns) and redesigns when a state's "
+      "costs drift (window {} visits, ε = {}, δ = {}, tested from {} visits, {} tests per "
+      "window, θ = {}); the **oracle** switches at the change to the optimum of costs "
+      "identified from {} open-plant missions of the changed world (seed {}); G is the open "
+      "plant. Under the costs after the change, μ(initial) is {} for fixed S\\* and {} for the "
+      "oracle's optimum; the two differ at {} states.\n\n",
+      r.drift_scenario.generic_string(), a.change_at - 1, change_text(a), a.change_at, a.missions,
+      a.seed, a.before.missions, r.identify_seed, ad.window, ad.drift.epsilon, ad.drift.delta,
+      ad.drift.min_visits, ad.drift.tests_per_window, ad.theta, a.after.missions,
+      r.identify_seed + 2, f4(a.fixed_mu_after), f4(a.oracle_mu_after), a.differing_states);
+  md += md_table(adaptation_header(a), adaptation_rows(a)) + "\n";
+  md += fmt::format(
+      "- **Detection delay**: {} from the change to the first swap (the first mission run "
+      "under the redesigned supervisor; the redesign is made when the mission before it ends, "
+      "before its reset is answered).\n",
+      delay_text(a));
+  md += fmt::format("- **Redesigns** (the missions that began under a new supervisor): {}{}.\n",
+                    swaps_text(a),
+                    a.redesigns_before_change
+                        ? fmt::format(" ({} of them before the change)", a.redesigns_before_change)
+                        : std::string());
+  for (const adaptation_swap& s : a.swaps) {
+    std::string moved;
+    for (const moved_state& m : s.record.moved)
+      moved += fmt::format("{}`{}` ({:.3f} > {:.3f}, {} visits)", moved.empty() ? "" : ", ",
+                           a.before.plant.state_name(m.state), m.statistic, m.threshold, m.visits);
+    md += fmt::format(
+        "  - mission {}: {} moved; μ(initial) under the learned costs {} → {} ({} "
+        "evaluations)\n",
+        s.mission, moved, f4(s.record.mu_initial_before), f4(s.record.mu_initial_after),
+        s.record.evaluations);
+  }
+  if (!a.failed_swaps.empty())
+    md += fmt::format("- Failed redesigns: {} (the supervisor in force stayed).\n",
+                      a.failed_swaps.size());
+  if (a.stationary_missions > 0)
+    md += fmt::format(
+        "- **Stationary run** (the scenario without its change, {} missions, seed {}, the "
+        "same adaptive DCM): **{} false redesign{}** (missions: {}), against a budget of {:.3f} "
+        "(Σ α over its {} tests: the bound on the expected number of false redesigns).\n",
+        a.stationary_missions, a.stationary_seed, a.false_redesigns.size(),
+        a.false_redesigns.size() == 1 ? "" : "s", missions_list(a.false_redesigns),
+        a.stationary_alpha_spent, a.stationary_tests);
+  for (const redesign_record& rec : a.stationary_redesigns) {
+    std::string moved;
+    for (const moved_state& m : rec.moved)
+      moved += fmt::format("{}`{}` ({:.3f} > {:.3f}, {} visits; {} in the identification)",
+                           moved.empty() ? "" : ", ", a.before.plant.state_name(m.state),
+                           m.statistic, m.threshold, m.visits, a.before.visits[m.state]);
+    md += fmt::format("  - mission {}: {} moved; μ(initial) under the learned costs {} → {}\n",
+                      rec.mission, moved, f4(rec.mu_initial_before), f4(rec.mu_initial_after));
+  }
+  md += fmt::format(
+      "- Over the {} missions after the change the adaptive DCM earned {} against {} for "
+      "fixed S\\* and {} for the oracle.\n\n",
+      after, f2(a.contender("adaptive").cumulative_after_change),
+      f2(a.contender("fixed").cumulative_after_change),
+      f2(a.contender("oracle").cumulative_after_change));
+  md += figures_drawn ? "![Adaptation](adaptation.png)\n\n" : "";
+  md +=
+      "Data: [adaptation.csv](adaptation.csv) (`mission,fixed,adaptive,oracle,null`: the "
+      "cumulative performance after each mission).\n\n";
+  return md;
+}
+
 std::string build_report(const paper_result& r, const paper_options& o, bool figures_drawn,
                          const std::vector<std::string>& figure_notes) {
   std::string md;
@@ -651,6 +815,7 @@ std::string build_report(const paper_result& r, const paper_options& o, bool fig
   md += "Data: [cumulative.csv](cumulative.csv) (cumulative performance after each mission).\n\n";
 
   if (r.enki) md += enki_report_section(r, figures_drawn);
+  if (r.adaptation) md += adaptation_report_section(r, figures_drawn);
 
   const qlearning_options& lo = r.learning_options;
   md += "## Q-learning\n\n";
@@ -708,6 +873,8 @@ std::string build_report(const paper_result& r, const paper_options& o, bool fig
       {"*.gp", "the gnuplot scripts of the figures (`gnuplot cumulative.gp` redraws one)"},
       {"*.png", "the figures, each beside its CSV"}};
   for (const auto& [f, what] : files) md += fmt::format("| {} | {} |\n", f, what);
+  if (r.adaptation)
+    md += "| adaptation.csv | the adaptation experiment: `mission,fixed,adaptive,oracle,null` |\n";
   if (r.enki) {
     const std::vector<std::pair<std::string, std::string>> enki_files = {
         {"enki-table3.csv", "Table III on physics"},
@@ -798,6 +965,20 @@ std::string paper_tables_text(const paper_result& r) {
     for (const auto& c : e.conclusions) s += fmt::format("- {}\n", c);
     s += enki_timing_text(e);
   }
+  if (r.adaptation) {
+    const adaptation_experiment_result& a = *r.adaptation;
+    s += fmt::format("\nAdaptation ({}: {} after mission {}; {} missions, seed {})\n",
+                     r.drift_scenario.generic_string(), change_text(a), a.change_at, a.missions,
+                     a.seed);
+    s += text_table(adaptation_header(a), adaptation_rows(a)) + "\n";
+    s += fmt::format("detection delay: {}; redesigns at missions: {}\n", delay_text(a),
+                     swaps_text(a));
+    if (a.stationary_missions > 0)
+      s +=
+          fmt::format("stationary run: {} missions, {} false redesigns (budget {:.3f}, {} tests)\n",
+                      a.stationary_missions, a.false_redesigns.size(), a.stationary_alpha_spent,
+                      a.stationary_tests);
+  }
   return s;
 }
 
@@ -834,6 +1015,16 @@ paper_result run_paper(const paper_options& o) {
   const simulator sim(read_scenario(dir / "scenario.yaml"), plant);
   const automaton spec1 = build_plant(read_model(dir / "spec-s1.yaml"));
   const automaton spec2 = build_plant(read_model(dir / "spec-s2.yaml"));
+  std::optional<scenario> drift_world;
+  if (o.adaptation) {
+    r.drift_scenario = o.drift_scenario.empty() ? dir / "scenario-drift.yaml" : o.drift_scenario;
+    drift_world = read_scenario(r.drift_scenario);
+    if (!drift_world->change)
+      throw model_error(fmt::format(
+          "{}: the adaptation experiment needs a scenario with a change after a mission "
+          "('change:', docs/scenario-format.md)",
+          r.drift_scenario.generic_string()));
+  }
   r.plant_states = plant.num_states();
   r.plant_transitions = plant.num_transitions();
   r.plant_events = plant.events().size();
@@ -884,6 +1075,19 @@ paper_result run_paper(const paper_options& o) {
                 [&] {
                   r.ev = evaluate_plan(engine, plan, xo);
                   timed("evaluation of G, S1, S2, S*, optimal", r.ev.seconds);
+                  if (!drift_world) return;
+                  progress("the adaptation experiment");
+                  adaptation_experiment_options ao;
+                  ao.identify_missions = o.identify_missions;
+                  ao.identify_seed = r.identify_seed;
+                  ao.oracle_identify_seed = o.seed + 3;
+                  ao.seed = o.seed;
+                  ao.identify.theta = o.theta;
+                  ao.stationary_missions = o.adaptation_stationary_missions;
+                  ao.stationary_seed = o.seed + 4;
+                  ao.threads = o.threads;
+                  r.adaptation = run_adaptation_experiment(*drift_world, plant, ao);
+                  timed("the adaptation experiment", r.adaptation->seconds);
                 }},
                o.threads);
 
@@ -956,6 +1160,7 @@ paper_result run_paper(const paper_options& o) {
     write("qlearning.csv", learning_curve_csv(r.learning));
     write("identification.csv", history_csv(r.id));
     write("costs.csv", to_costs_csv(r.id.plant));
+    if (r.adaptation) write("adaptation.csv", adaptation_csv(*r.adaptation));
     std::vector<std::pair<std::string, std::string>> figures = {
         {"identification", identification_gp(r)},
         {"cumulative", cumulative_gp(r.ev, r.supervisors, "cumulative", "")},
@@ -975,6 +1180,8 @@ paper_result run_paper(const paper_options& o) {
       figures.emplace_back("enki-cumulative", cumulative_gp(b.ev, r.enki->supervisors,
                                                             "enki-cumulative", "Enki test bed"));
     }
+    if (r.adaptation)
+      figures.emplace_back("adaptation", adaptation_gp(*r.adaptation, "adaptation"));
     for (const auto& [stem, script] : figures) write(stem + ".gp", script);
 
     if (o.figures) {
@@ -1037,6 +1244,7 @@ paper_result run_paper(const paper_options& o) {
                                           "Q-learning",
                                           "evaluation of G, S1, S2, S*, optimal",
                                           "evaluation of Q-learning's greedy policy",
+                                          "the adaptation experiment",
                                           "the Enki test bed",
                                           "writing the files and figures"};
   auto rank = [&](const paper_stage_time& t) {

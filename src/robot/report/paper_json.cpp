@@ -24,6 +24,51 @@ nlohmann::json optional_json(const std::optional<std::size_t>& v) {
   return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
 }
 
+// The adaptation experiment: the keys of docs/paper.md, "JSON", without wall times.
+nlohmann::json adaptation_json(const adaptation_experiment_result& a) {
+  nlohmann::json change = nlohmann::json::object();
+  for (const auto& [field, factor] : a.change) change[field] = factor;
+  std::vector<std::size_t> redesigns, failed;
+  for (const auto& s : a.swaps) redesigns.push_back(s.mission);
+  for (const auto& s : a.failed_swaps) failed.push_back(s.mission);
+  nlohmann::json contenders = nlohmann::json::object();
+  for (const auto& c : a.contenders)
+    contenders[c.key] = {{"name", c.name},
+                         {"cumulative_after_change", c.cumulative_after_change},
+                         {"cumulative", c.cumulative.empty() ? 0.0 : c.cumulative.back()},
+                         {"robots_lost_after_change", c.robots_lost_after_change},
+                         {"robots_lost", c.robots_lost}};
+  const adaptation_options& o = a.adapt;
+  return {{"change_at", a.change_at},
+          {"change", change},
+          {"missions", a.missions},
+          {"seed", a.seed},
+          {"detection_delay",
+           a.detection_delay ? nlohmann::json(*a.detection_delay) : nlohmann::json(nullptr)},
+          {"redesigns", redesigns},
+          {"failed_redesigns", failed},
+          {"redesigns_before_change", a.redesigns_before_change},
+          {"alpha_spent", a.alpha_spent},
+          {"tests", a.tests},
+          {"false_redesigns", a.false_redesigns.size()},
+          {"false_redesign_missions", a.false_redesigns},
+          {"stationary_missions", a.stationary_missions},
+          {"stationary_seed", a.stationary_seed},
+          {"stationary_alpha_spent", a.stationary_alpha_spent},
+          {"stationary_tests", a.stationary_tests},
+          {"identify_missions", a.before.missions},
+          {"mu_after_change", {{"fixed", a.fixed_mu_after}, {"oracle", a.oracle_mu_after}}},
+          {"differing_states", a.differing_states},
+          {"options",
+           {{"window", o.window},
+            {"epsilon", o.drift.epsilon},
+            {"delta", o.drift.delta},
+            {"min_visits", o.drift.min_visits},
+            {"tests_per_window", o.drift.tests_per_window},
+            {"theta", o.theta}}},
+          {"contenders", contenders}};
+}
+
 }  // namespace
 
 nlohmann::json paper_to_json(const paper_result& r, const std::filesystem::path& out) {
@@ -100,6 +145,7 @@ nlohmann::json paper_to_json(const paper_result& r, const std::filesystem::path&
                  {"stages", stages},
                  {"seconds", e.bed.seconds}};
   }
+  if (r.adaptation) j["adaptation"] = adaptation_json(*r.adaptation);
   j["optimum_is_best"] = r.optimum_is_best;
   j["conclusions"] = r.conclusions;
   j["warnings"] = r.warnings;

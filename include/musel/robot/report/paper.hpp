@@ -14,6 +14,7 @@
 
 #include "musel/identify/identify.hpp"
 #include "musel/learn/qlearning.hpp"
+#include "musel/robot/experiment/adaptation.hpp"
 #include "musel/robot/experiment/experiment.hpp"
 #include "musel/robot/sim/evaluate.hpp"
 #include "musel/synth/synthesize.hpp"
@@ -64,6 +65,14 @@ struct paper_options {
   /// The mission of the optimum's evaluation drawn in the arena picture (none: the returned
   /// mission with the most events).
   std::optional<std::size_t> snapshot_mission;
+  /// The adaptation experiment (docs/adaptation.md, "The experiment") on the drift scenario
+  /// (empty: robot_dir / "scenario-drift.yaml"): fixed S*, the adaptive DCM, the oracle and
+  /// the open plant over the same missions of a world that changes, and a stationary run of
+  /// adaptation_stationary_missions for the false redesigns. Seeds: evaluation seed,
+  /// identification seed + 1 (before the change) and seed + 3 (after), stationary seed + 4.
+  bool adaptation = true;
+  std::filesystem::path drift_scenario;
+  std::size_t adaptation_stationary_missions = 5000;
 };
 
 /// One contender of Table III.
@@ -129,6 +138,9 @@ struct paper_result {
   double seconds = 0.0;
   std::string report;                     ///< report.md
   std::optional<paper_enki_result> enki;  ///< with paper_engine::enki
+  /// With paper_options::adaptation, and the scenario file it ran on.
+  std::optional<adaptation_experiment_result> adaptation;
+  std::filesystem::path drift_scenario;
 };
 
 /// Runs everything. Throws parse_error or model_error for unreadable or invalid inputs (an

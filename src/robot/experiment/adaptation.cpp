@@ -1,0 +1,260 @@
+// The on-line adaptation experiment: fixed, adaptive, oracle and null over the same missions of
+// a world that changes, and a stationary run for the false redesigns.
+#include "musel/robot/experiment/adaptation.hpp"
+
+#include <fmt/format.h>
+
+#include <chrono>
+#include <mutex>
+
+#include "musel/dcm/dcm_policy.hpp"
+#include "musel/dcm/session.hpp"
+#include "musel/error.hpp"
+#include "musel/robot/sim/evaluate.hpp"
+#include "musel/robot/sim/simulator.hpp"
+#include "util/parallel.hpp"
+#include "util/timer.hpp"
+
+namespace musel {
+
+namespace {
+
+// The supervisor before the change for missions before `change_at`, another from it on.
+class switching_policy final : public decision_policy {
+ public:
+  switching_policy(const automaton& plant, const state_feedback& before,
+                   const state_feedback& after, std::size_t change_at, std::string name)
+      : before_(plant, before, name),
+        after_(plant, after, name),
+        change_at_(change_at),
+        name_(std::move(name)) {}
+  std::string name() const override { return name_; }
+  std::optional<event_id> choose(const decision& d, std::mt19937_64& rng) override {
+    return d.mission < change_at_ ? before_.choose(d, rng) : after_.choose(d, rng);
+  }
+
+ private:
+  feedback_policy before_, after_;
+  std::size_t change_at_;
+  std::string name_;
+};
+
+adaptation_contender contender_of(std::string key, std::string name, const run_result& r,
+                                  std::size_t change_at) {
+  adaptation_contender c;
+  c.key = std::move(key);
+  c.name = std::move(name);
+  double sum = 0.0;
+  for (const mission_result& m : r.missions) {
+    sum += m.performance;
+    c.performance.push_back(m.performance);
+    c.cumulative.push_back(sum);
+    const bool lost = robot_lost(m.outcome);
+    c.robots_lost += lost;
+    if (m.index >= change_at) {
+      c.cumulative_after_change += m.performance;
+      c.robots_lost_after_change += lost;
+    }
+  }
+  return c;
+}
+
+// An in-process adaptive DCM that starts from `initial` on `costed`, run over the missions of
+// `sim` through a dcm_policy; returns the run and what the DCM learned.
+std::pair<run_result, adaptation_status> adaptive_run(const simulator& sim, const automaton& costed,
+                                                      const state_feedback& initial,
+                                                      const adaptation_options& adapt,
+                                                      convention conv, std::size_t missions,
+                                                      std::uint64_t seed, const std::string& name) {
+  dcm_server_config c;
+  c.plant = costed;
+  c.initial_supervisor = supervisor(initial);
+  c.supervisor_name = "S*";
+  c.decide = decide_mode::uniform;
+  c.conv = conv;
+  c.adapt = adapt;
+  dcm d(std::move(c));
+  run_result r;
+  {
+    session_link link(d);
+    dcm_policy p(link, sim.events(), name, seed);
+    run_options ro;
+    ro.missions = missions;
+    ro.seed = seed;
+    r = sim.run(p, ro);
+  }  // the session's end counts the last mission
+  return {std::move(r), d.adaptation()};
+}
+
+std::size_t differing_decision_states(const automaton& g, const state_feedback& a,
+                                      const state_feedback& b) {
+  std::size_t n = 0;
+  for (state_id q = 0; q < g.num_states(); ++q) {
+    bool differ = false;
+    for (std::size_t t = g.offsets()[q]; t < g.offsets()[q + 1]; ++t)
+      differ = differ || a.enabled[t] != b.enabled[t];
+    n += differ;
+  }
+  return n;
+}
+
+}  // namespace
+
+adaptation_options robot_adaptation_defaults() {
+  adaptation_options o;
+  o.window = 400;
+  o.drift.epsilon = 0.05;
+  o.drift.delta = 0.05;
+  o.drift.min_visits = 400;
+  o.drift.tests_per_window = 10;
+  o.theta = 0.01;
+  o.sync_journal = false;
+  o.synchronous = true;
+  return o;
+}
+
+const adaptation_contender& adaptation_experiment_result::contender(const std::string& key) const {
+  for (const auto& c : contenders)
+    if (c.key == key) return c;
+  throw model_error("adaptation experiment: no contender '" + key + "'");
+}
+
+adaptation_experiment_result run_adaptation_experiment(const scenario& world,
+                                                       const automaton& plant,
+                                                       const adaptation_experiment_options& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!world.change)
+    throw model_error(
+        fmt::format("the adaptation experiment needs a scenario with a change "
+                    "after a mission ('change:'); {} has none",
+                    world.source.empty() ? world.name : world.source));
+  adaptation_experiment_result r;
+  r.change_at = world.change->after_mission;
+  r.missions = o.missions ? o.missions : r.change_at + 2400;
+  r.seed = o.seed;
+  r.change = world.change->scale;
+  if (r.change_at >= r.missions)
+    throw model_error(
+        fmt::format("the adaptation experiment runs {} missions, but the world "
+                    "changes only after mission {}",
+                    r.missions, r.change_at));
+  if (o.identify_missions == 0)
+    throw model_error("the adaptation experiment needs at least one identification mission");
+  adaptation_options adapt = o.adapt;
+  adapt.synchronous = true;
+  adapt.state_dir.clear();
+  adapt.log = {};
+  adapt.before_redesign = {};
+  r.adapt = adapt;
+  synthesis_options so = adapt.synthesis;
+  so.conv = o.conv;
+  so.initial_policy.reset();
+  so.on_iteration = {};
+
+  std::mutex progress_mutex;
+  auto progress = [&](const std::string& stage) {
+    if (!o.on_progress) return;
+    std::lock_guard lock(progress_mutex);
+    o.on_progress(stage_progress{stage, 0, 0});
+  };
+
+  scenario before_world = world;
+  before_world.change.reset();
+  const simulator drift(world, plant);
+  const simulator stationary(before_world, plant);
+  const simulator after_world(changed(world), plant);
+
+  progress(fmt::format("adaptation: identification before and after the change ({} missions each)",
+                       o.identify_missions));
+  detail::run_parallel({[&] {
+                          r.before = identify_by_simulation(stationary, o.identify_missions,
+                                                            o.identify_seed, o.identify);
+                        },
+                        [&] {
+                          r.after = identify_by_simulation(after_world, o.identify_missions,
+                                                           o.oracle_identify_seed, o.identify);
+                        }},
+                       o.threads);
+  r.fixed_rule = synthesize(r.before.plant, so);
+  r.oracle_rule = synthesize(r.after.plant, so);
+  if (!r.fixed_rule.converged || !r.oracle_rule.converged)
+    throw model_error("the adaptation experiment: a synthesis did not converge");
+  r.fixed_mu_after = closed_loop_mu_initial(r.after.plant, supervisor(r.fixed_rule.policy), o.conv);
+  r.oracle_mu_after = r.oracle_rule.mu[r.after.plant.initial()];
+  r.differing_states = differing_decision_states(plant, r.fixed_rule.policy, r.oracle_rule.policy);
+
+  run_options ro;
+  ro.missions = r.missions;
+  ro.seed = o.seed;
+  run_result fixed_run, oracle_run, null_run, adaptive_missions, stationary_missions;
+  adaptation_status adaptive_status, stationary_status;
+  progress(fmt::format(
+      "adaptation: fixed, adaptive, oracle and null over {} missions{}", r.missions,
+      o.stationary_missions ? fmt::format("; stationary run of {} missions", o.stationary_missions)
+                            : std::string()));
+  std::vector<std::function<void()>> tasks = {
+      [&] {
+        std::tie(adaptive_missions, adaptive_status) =
+            adaptive_run(drift, r.before.plant, r.fixed_rule.policy, adapt, o.conv, r.missions,
+                         o.seed, "adaptive");
+      },
+      [&] {
+        feedback_policy p(plant, r.fixed_rule.policy, "fixed");
+        fixed_run = drift.run(p, ro);
+      },
+      [&] {
+        switching_policy p(plant, r.fixed_rule.policy, r.oracle_rule.policy, r.change_at, "oracle");
+        oracle_run = drift.run(p, ro);
+        uniform_policy null("null");
+        null_run = drift.run(null, ro);
+      }};
+  if (o.stationary_missions > 0)
+    tasks.push_back([&] {
+      std::tie(stationary_missions, stationary_status) =
+          adaptive_run(stationary, r.before.plant, r.fixed_rule.policy, adapt, o.conv,
+                       o.stationary_missions, o.stationary_seed, "adaptive (stationary)");
+    });
+  detail::run_parallel(std::move(tasks), o.threads);
+
+  r.contenders.push_back(contender_of("fixed", "fixed S*", fixed_run, r.change_at));
+  r.contenders.push_back(contender_of("adaptive", "adaptive DCM", adaptive_missions, r.change_at));
+  r.contenders.push_back(contender_of("oracle", "oracle", oracle_run, r.change_at));
+  r.contenders.push_back(contender_of("null", "G (open plant)", null_run, r.change_at));
+
+  for (const redesign_record& rec : adaptive_status.redesigns) {
+    adaptation_swap s{static_cast<std::size_t>(rec.mission), rec};
+    if (!rec.ok) {
+      r.failed_swaps.push_back(std::move(s));
+      continue;
+    }
+    if (s.mission < r.change_at) ++r.redesigns_before_change;
+    if (s.mission >= r.change_at && !r.detection_delay) r.detection_delay = s.mission - r.change_at;
+    r.swaps.push_back(std::move(s));
+  }
+  r.alpha_spent = adaptive_status.alpha_spent;
+  r.tests = adaptive_status.tests;
+  r.stationary_missions = o.stationary_missions;
+  r.stationary_seed = o.stationary_seed;
+  for (const redesign_record& rec : stationary_status.redesigns)
+    r.false_redesigns.push_back(static_cast<std::size_t>(rec.mission));
+  r.stationary_redesigns = stationary_status.redesigns;
+  r.stationary_alpha_spent = stationary_status.alpha_spent;
+  r.stationary_tests = stationary_status.tests;
+  r.seconds = detail::seconds_since(t0);
+  return r;
+}
+
+std::string adaptation_csv(const adaptation_experiment_result& r) {
+  std::string out = "mission";
+  for (const auto& c : r.contenders) out += "," + c.key;
+  out += '\n';
+  for (std::size_t i = 0; i < r.missions; ++i) {
+    out += fmt::format("{}", i + 1);
+    for (const auto& c : r.contenders)
+      out += i < c.cumulative.size() ? fmt::format(",{}", c.cumulative[i]) : std::string(",");
+    out += '\n';
+  }
+  return out;
+}
+
+}  // namespace musel
