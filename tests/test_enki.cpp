@@ -342,6 +342,61 @@ TEST(EnkiMissions, OpenPlantMissionsFollowThePlantModel) {
   EXPECT_GT(outcomes[static_cast<int>(mission_outcome::destroyed)], 0u);
 }
 
+// An arena may change after a mission (docs/arena-format.md, "change"): the shipped drift
+// arena reads, its change scales what it names, and missions before it are the arena's.
+TEST(EnkiArena, TheShippedDriftArenaReadsAndChanges) {
+  const arena_scenario d = read_arena_scenario(robot_file("arena-drift.yaml"));
+  const arena_scenario& plain = robot_arena();
+  ASSERT_TRUE(d.change.has_value());
+  EXPECT_EQ(d.change->after_mission, 300u);
+  EXPECT_EQ(d.fight.enemy_hits, plain.fight.enemy_hits);
+  const arena_scenario after = changed(d);
+  EXPECT_FALSE(after.change.has_value());
+  for (const auto& [field, factor] : d.change->scale)
+    EXPECT_NE(std::find(scalable_arena_fields().begin(), scalable_arena_fields().end(), field),
+              scalable_arena_fields().end())
+        << field;
+  EXPECT_EQ(&at_mission(d, after, 299), &d);
+  EXPECT_EQ(&at_mission(d, after, 300), &after);
+  EXPECT_FALSE(changed(plain).change.has_value());
+
+  // Mission 0 of the drift arena is mission 0 of the arena as written, bit for bit; the
+  // runner switches to the changed arena at the change.
+  arena_runner drift(d), as_written(plain);
+  EXPECT_EQ(&drift.scenario_at(0), &drift.scenario());
+  EXPECT_NE(&drift.scenario_at(300), &drift.scenario());
+  session_link a(open_plant_dcm()), b(open_plant_dcm());
+  expect_same(drift.run_mission(a, 0, 5), as_written.run_mission(b, 0, 5));
+}
+
+TEST(EnkiArena, AChangeIsCheckedLikeTheRest) {
+  auto message = [](const std::string& text) {
+    try {
+      parse_arena_scenario_yaml(text, "t.yaml");
+    } catch (const parse_error& e) {
+      return e.diagnostics().front().str();
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message("musel-arena: 1\nchange: {after_mission: 5, scale: {enemy_hit: 2}}\n"),
+            "t.yaml:2:36: unknown key 'enemy_hit' in 'change.scale' (did you mean "
+            "'enemy_hits'?)");
+  EXPECT_EQ(message("musel-arena: 1\nchange: {after_mission: 0, scale: {enemy_hits: 2}}\n"),
+            "t.yaml:2:25: change.after_mission must be >= 1");
+  EXPECT_EQ(message("musel-arena: 1\nchange: {scale: {enemy_hits: 2}}\n"),
+            "t.yaml:2:9: change needs after_mission (the first mission of the changed arena)");
+  EXPECT_EQ(message("musel-arena: 1\nchange: {after_mission: 5, scale: {enemy_hits: -1}}\n"),
+            "t.yaml:2:48: change.scale.enemy_hits must be a factor > 0");
+  const std::string damage =
+      message("musel-arena: 1\nchange: {after_mission: 5, scale: {enemy_damage: 6}}\n");
+  EXPECT_NE(damage.find("change.scale.enemy_damage: 0.2 x 6 = "), std::string::npos) << damage;
+  arena_scenario s = robot_arena();
+  s.change =
+      scenario_change{.after_mission = 3, .scale = {{"enemy_hits", 2.0}, {"enemy_hits", 3.0}}};
+  EXPECT_THROW(validate(s), model_error);
+  EXPECT_THROW(arena_runner{s}, model_error);
+}
+
 TEST(EnkiMissions, TheSameSeedGivesTheSameMissions) {
   arena_runner runner(robot_arena());
   arena_run_options o;

@@ -236,6 +236,10 @@ TEST(Paper, TheEnkiEngineAddsTheExperimentOnPhysicsAndReproduces) {
     o.evaluate_missions = 16;
     o.learning.missions = 400;
     o.threads = threads;
+    // The adaptation experiment on physics, small: the arena changes after mission 300.
+    o.enki_adaptation_missions = 330;
+    o.enki_adaptation_identify_missions = 60;
+    o.enki_adaptation_stationary_missions = 30;
     return run_paper(o);
   };
   const fs::path dir_a = scratch_dir("enki-a");
@@ -246,7 +250,8 @@ TEST(Paper, TheEnkiEngineAddsTheExperimentOnPhysicsAndReproduces) {
   ASSERT_TRUE(b.enki);
   ASSERT_EQ(a.enki->supervisors.size(), 5u);
   for (const char* f :
-       {"enki-table3.csv", "enki-cumulative.csv", "enki-costs.csv", "enki-identification.csv",
+       {"enki-table3.csv", "enki-cumulative.csv", "enki-adaptation.csv", "enki-costs.csv",
+        "enki-identification.csv",
         "enki-traces.txt", "enki-supervisors/s1.yaml", "enki-supervisors/s2.yaml",
         "enki-supervisors/s-star.json", "enki-supervisors/optimal.json"}) {
     ASSERT_TRUE(fs::exists(dir_a / f)) << f;
@@ -254,6 +259,14 @@ TEST(Paper, TheEnkiEngineAddsTheExperimentOnPhysicsAndReproduces) {
     EXPECT_NE(std::find(a.files.begin(), a.files.end(), f), a.files.end()) << f;
   }
   EXPECT_NE(a.report.find("## On physics: the Enki test bed"), std::string::npos);
+  EXPECT_NE(a.report.find("## Adaptation on physics: an arena that changes"), std::string::npos);
+  ASSERT_TRUE(a.enki->adaptation.has_value());
+  EXPECT_EQ(a.enki->adaptation->change_at, 300u);
+  EXPECT_EQ(a.enki->adaptation->missions, 330u);
+  EXPECT_EQ(a.enki->adaptation->contenders.size(), 4u);
+  // The costs before the change are the test bed's own identification.
+  EXPECT_EQ(a.enki->adaptation->before.missions, 120u);
+  EXPECT_EQ(a.enki->adaptation->after.missions, 60u);
   // From the identification on (the paragraph before names the robots at once, 2 against 1).
   auto physics = [](const paper_result& r) {
     const std::string w = without_timings(r.report);

@@ -24,6 +24,7 @@ struct paper_args {
   std::string engine = "simulator";
   std::optional<std::filesystem::path> arena;
   std::optional<std::filesystem::path> drift_scenario;
+  std::optional<std::filesystem::path> arena_drift;
   bool no_adaptation = false;
   std::size_t stationary_missions = paper_options{}.adaptation_stationary_missions;
   common_options common;
@@ -62,6 +63,20 @@ void run_paper_command(const paper_args& a) {
     if (a.no_adaptation)
       throw usage_error("--drift-scenario and --no-adaptation exclude each other");
     o.drift_scenario = *a.drift_scenario;
+  }
+  if (a.arena_drift) {
+    if (o.engine != paper_engine::enki) throw usage_error("--arena-drift needs --engine enki");
+    if (a.no_adaptation) throw usage_error("--arena-drift and --no-adaptation exclude each other");
+    o.arena_drift = *a.arena_drift;
+  }
+  if (o.adaptation && o.engine == paper_engine::enki) {
+    const std::filesystem::path drift =
+        a.arena_drift ? *a.arena_drift : a.robot / "arena-drift.yaml";
+    if (!std::filesystem::exists(drift))
+      throw usage_error(fmt::format(
+          "{}: no such file: the adaptation experiment on physics needs an arena with a change "
+          "(pass --arena-drift FILE, or --no-adaptation to leave the experiment out)",
+          drift.generic_string()));
   }
   if (o.adaptation) {
     const std::filesystem::path drift =
@@ -128,6 +143,9 @@ void register_paper(CLI::App& app) {
   cmd->add_option("--drift-scenario", a->drift_scenario,
                   "Scenario with a change for the adaptation experiment (default: "
                   "ROBOT_DIR/scenario-drift.yaml)");
+  cmd->add_option("--arena-drift", a->arena_drift,
+                  "Arena with a change for the adaptation experiment on physics (default: "
+                  "ROBOT_DIR/arena-drift.yaml)");
   cmd->add_flag("--no-adaptation", a->no_adaptation, "Leave the adaptation experiment out");
   cmd->add_option("--stationary-missions", a->stationary_missions,
                   "Missions of the adaptation experiment's stationary run (false redesigns)")

@@ -49,7 +49,76 @@ std::array<vec2, 4> corners(const arena_box& b) {
   return out;
 }
 
+// A field an arena's change may scale, and the largest value it may take (0: no bound).
+struct scalable_arena_field {
+  const char* name;
+  double& (*get)(arena_scenario&);
+  double at_most;
+};
+
+const std::vector<scalable_arena_field>& arena_fields() {
+  static const std::vector<scalable_arena_field> fields = {
+      {"gripper_fault_rate", [](arena_scenario& s) -> double& { return s.gripper_fault_rate; }, 0},
+      {"supply_fail_rate", [](arena_scenario& s) -> double& { return s.supply.fail_rate; }, 0},
+      {"robot_hits_full", [](arena_scenario& s) -> double& { return s.fight.robot_hits_full; }, 0},
+      {"robot_hits_empty", [](arena_scenario& s) -> double& { return s.fight.robot_hits_empty; },
+       0},
+      {"enemy_hits", [](arena_scenario& s) -> double& { return s.fight.enemy_hits; }, 0},
+      {"robot_damage", [](arena_scenario& s) -> double& { return s.fight.robot_damage; }, 1},
+      {"enemy_damage", [](arena_scenario& s) -> double& { return s.fight.enemy_damage; }, 1},
+      {"enemy_max_speed", [](arena_scenario& s) -> double& { return s.enemy.max_speed; }, 0},
+      {"enemy_sight_range", [](arena_scenario& s) -> double& { return s.enemy.sight_range; }, 0},
+      {"enemy_leash", [](arena_scenario& s) -> double& { return s.enemy.leash; }, 0},
+  };
+  return fields;
+}
+
+const scalable_arena_field* find_arena_field(const std::string& name) {
+  for (const auto& f : arena_fields())
+    if (name == f.name) return &f;
+  return nullptr;
+}
+
+void validate_fields(const arena_scenario& s);
+
 }  // namespace
+
+const std::vector<std::string>& scalable_arena_fields() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> out;
+    for (const auto& f : arena_fields()) out.emplace_back(f.name);
+    return out;
+  }();
+  return names;
+}
+
+arena_scenario changed(const arena_scenario& s) {
+  arena_scenario out = s;
+  out.change.reset();
+  if (!s.change) return out;
+  const scenario_change& c = *s.change;
+  check(c.after_mission >= 1,
+        "change.after_mission must be >= 1 (mission 0 is the first; a change from the start is "
+        "just another arena)");
+  for (std::size_t i = 0; i < c.scale.size(); ++i) {
+    const auto& [name, factor] = c.scale[i];
+    const scalable_arena_field* f = find_arena_field(name);
+    check(f != nullptr, fmt::format("change.scale: '{}' is not a field a change may scale{}", name,
+                                    did_you_mean(name, scalable_arena_fields())));
+    check(std::isfinite(factor) && factor > 0.0,
+          fmt::format("change.scale.{} must be a finite factor > 0, got {}", name, factor));
+    for (std::size_t j = 0; j < i; ++j)
+      check(c.scale[j].first != name, fmt::format("change.scale names '{}' twice", name));
+    double& x = f->get(out);
+    const double before = x;
+    x *= factor;
+    if (f->at_most > 0)
+      check(x <= f->at_most, fmt::format("change.scale.{}: {} x {} = {} is more than {}", name,
+                                         before, factor, x, f->at_most));
+  }
+  validate_fields(out);
+  return out;
+}
 
 std::vector<double> default_sensor_angles() {
   return {-90 * deg, -50 * deg, -25 * deg, 0.0, 25 * deg, 50 * deg, 90 * deg};
@@ -65,6 +134,13 @@ double distance_to_box(const arena_box& b, vec2 p) {
 }
 
 void validate(const arena_scenario& s) {
+  validate_fields(s);
+  if (s.change) changed(s);  // checks the change and the arena it makes
+}
+
+namespace {
+
+void validate_fields(const arena_scenario& s) {
   check_positive(s.width, "arena.size (width)");
   check_positive(s.height, "arena.size (height)");
   for (const arena_box& b : s.obstacles) {
@@ -152,8 +228,6 @@ void validate(const arena_scenario& s) {
         "mission.physics_oversampling must be in [1, 100]");
 }
 
-namespace {
-
 class arena_reader : detail::yaml_fields {
  public:
   explicit arena_reader(std::string source)
@@ -219,12 +293,45 @@ class arena_reader : detail::yaml_fields {
                     s.physics_oversampling = static_cast<unsigned>(k);
                   }}});
           }},
-         {"events", [&](const YAML::Node& v) { read_scenario_events(*this, v, s.events); }}});
+         {"events", [&](const YAML::Node& v) { read_scenario_events(*this, v, s.events); }},
+         {"change", [&](const YAML::Node& v) { s.change = read_change(v); }}});
     check_document([&] { validate(s); });
     return s;
   }
 
  private:
+  // change: {after_mission: N, scale: {field: factor, ...}}; both keys are required.
+  scenario_change read_change(const YAML::Node& v) {
+    scenario_change c;
+    bool after = false;
+    bool scale = false;
+    map(v, "change",
+        {{"after_mission",
+          [&](const YAML::Node& n) {
+            const long long k = integer(n, "change.after_mission");
+            if (k < 1) fail(n, "change.after_mission must be >= 1");
+            c.after_mission = static_cast<std::size_t>(k);
+            after = true;
+          }},
+         {"scale", [&](const YAML::Node& n) {
+            std::vector<entry> fields;
+            for (const std::string& name : scalable_arena_fields())
+              fields.push_back({name, [this, &c, name](const YAML::Node& f) {
+                                  const double x = number(f, "change.scale." + name);
+                                  if (!(x > 0.0))
+                                    fail(f,
+                                         fmt::format("change.scale.{} must be a factor > 0", name));
+                                  c.scale.emplace_back(name, x);
+                                }});
+            map(n, "change.scale", fields);
+            if (c.scale.empty()) fail(n, "change.scale names no field to scale");
+            scale = true;
+          }}});
+    if (!after) fail(v, "change needs after_mission (the first mission of the changed arena)");
+    if (!scale) fail(v, "change needs scale (the factors, e.g. {enemy_hits: 2})");
+    return c;
+  }
+
   handler positive(double& out, std::string what) {
     return [this, &out, what](const YAML::Node& n) {
       const double v = number(n, what);

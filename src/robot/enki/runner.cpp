@@ -314,6 +314,7 @@ struct mission_loop {
 
 arena_runner::arena_runner(arena_scenario s) : scenario_(std::move(s)) {
   validate(scenario_);
+  after_ = changed(scenario_);
   map_ = make_arena_map(scenario_);
 }
 
@@ -321,7 +322,7 @@ arena_mission arena_runner::run_mission(dcm_link& dcm, std::size_t index, std::u
                                         const arena_run_options& options) const {
   arena_mission m;
   m.index = index;
-  mission_loop loop(scenario_, dcm, options, seed, index, map_, m);
+  mission_loop loop(scenario_at(index), dcm, options, seed, index, map_, m);
   try {
     const dcm_reply r = dcm.reset(stream_seed(seed, index, arena_decision_stream));
     if (!r.ok) ++m.dcm_errors;

@@ -8,10 +8,12 @@
 #include <mutex>
 
 #include "musel/dcm/dcm_policy.hpp"
+#include "musel/dcm/server.hpp"
 #include "musel/dcm/session.hpp"
 #include "musel/error.hpp"
 #include "musel/robot/sim/evaluate.hpp"
 #include "musel/robot/sim/simulator.hpp"
+#include "musel/robot/testbed/testbed.hpp"
 #include "util/parallel.hpp"
 #include "util/timer.hpp"
 
@@ -96,6 +98,30 @@ std::size_t differing_decision_states(const automaton& g, const state_feedback& 
     n += differ;
   }
   return n;
+}
+
+// The adaptive DCM's redesigns as swaps, the detection delay, and the stationary run's.
+void collect_swaps(adaptation_experiment_result& r, const adaptation_status& adaptive,
+                   const adaptation_status& stationary, const adaptation_experiment_options& o) {
+  for (const redesign_record& rec : adaptive.redesigns) {
+    adaptation_swap s{static_cast<std::size_t>(rec.mission), rec};
+    if (!rec.ok) {
+      r.failed_swaps.push_back(std::move(s));
+      continue;
+    }
+    if (s.mission < r.change_at) ++r.redesigns_before_change;
+    if (s.mission >= r.change_at && !r.detection_delay) r.detection_delay = s.mission - r.change_at;
+    r.swaps.push_back(std::move(s));
+  }
+  r.alpha_spent = adaptive.alpha_spent;
+  r.tests = adaptive.tests;
+  r.stationary_missions = o.stationary_missions;
+  r.stationary_seed = o.stationary_seed;
+  for (const redesign_record& rec : stationary.redesigns)
+    r.false_redesigns.push_back(static_cast<std::size_t>(rec.mission));
+  r.stationary_redesigns = stationary.redesigns;
+  r.stationary_alpha_spent = stationary.alpha_spent;
+  r.stationary_tests = stationary.tests;
 }
 
 }  // namespace
@@ -221,25 +247,7 @@ adaptation_experiment_result run_adaptation_experiment(const scenario& world,
   r.contenders.push_back(contender_of("oracle", "oracle", oracle_run, r.change_at));
   r.contenders.push_back(contender_of("null", "G (open plant)", null_run, r.change_at));
 
-  for (const redesign_record& rec : adaptive_status.redesigns) {
-    adaptation_swap s{static_cast<std::size_t>(rec.mission), rec};
-    if (!rec.ok) {
-      r.failed_swaps.push_back(std::move(s));
-      continue;
-    }
-    if (s.mission < r.change_at) ++r.redesigns_before_change;
-    if (s.mission >= r.change_at && !r.detection_delay) r.detection_delay = s.mission - r.change_at;
-    r.swaps.push_back(std::move(s));
-  }
-  r.alpha_spent = adaptive_status.alpha_spent;
-  r.tests = adaptive_status.tests;
-  r.stationary_missions = o.stationary_missions;
-  r.stationary_seed = o.stationary_seed;
-  for (const redesign_record& rec : stationary_status.redesigns)
-    r.false_redesigns.push_back(static_cast<std::size_t>(rec.mission));
-  r.stationary_redesigns = stationary_status.redesigns;
-  r.stationary_alpha_spent = stationary_status.alpha_spent;
-  r.stationary_tests = stationary_status.tests;
+  collect_swaps(r, adaptive_status, stationary_status, o);
   r.seconds = detail::seconds_since(t0);
   return r;
 }
@@ -255,6 +263,183 @@ std::string adaptation_csv(const adaptation_experiment_result& r) {
     out += '\n';
   }
   return out;
+}
+
+}  // namespace musel
+
+namespace musel {
+
+namespace {
+
+// Missions of `world` against a DCM built from `d`, served on loopback TCP.
+fleet_run fleet_against(std::shared_ptr<dcm> d, const arena_scenario& world, std::size_t first,
+                        std::size_t missions, std::uint64_t seed, std::size_t robots) {
+  dcm_server server(std::move(d));
+  server.start();
+  fleet_options fo;
+  fo.port = server.port();
+  fo.missions = missions;
+  fo.first_mission = first;
+  fo.seed = seed;
+  fo.robots = robots;
+  fleet_run r = run_fleet(world, fo);
+  server.stop();
+  return r;
+}
+
+std::shared_ptr<dcm> make_dcm(const automaton& plant, const std::optional<state_feedback>& s,
+                              convention conv, const std::optional<adaptation_options>& adapt) {
+  dcm_server_config c;
+  c.plant = plant;
+  if (s) c.initial_supervisor = supervisor(*s);
+  c.supervisor_name = s ? "S*" : "";
+  c.decide = decide_mode::uniform;
+  c.conv = conv;
+  c.adapt = adapt;
+  return std::make_shared<dcm>(std::move(c));
+}
+
+// A run's missions as the simulator's contenders: performance per mission (Σ χ over the
+// states entered, replayed through the plant from its initial state), robots lost.
+adaptation_contender contender_of_fleet(std::string key, std::string name, const automaton& plant,
+                                        const arena_scenario& world,
+                                        const std::vector<arena_mission>& missions,
+                                        std::size_t change_at) {
+  fleet_run r;
+  r.missions = missions;
+  const mission_statistics st =
+      summarize_missions(plant, world.events, fleet_named_missions(r), name);
+  adaptation_contender c;
+  c.key = std::move(key);
+  c.name = std::move(name);
+  c.performance = st.performance;
+  c.cumulative = st.cumulative;
+  for (std::size_t i = 0; i < missions.size(); ++i) {
+    const bool lost = robot_lost(missions[i].outcome);
+    c.robots_lost += lost;
+    if (missions[i].index >= change_at) {
+      c.cumulative_after_change += c.performance[i];
+      c.robots_lost_after_change += lost;
+    }
+  }
+  return c;
+}
+
+identification identify_on_arena(const arena_scenario& world, const automaton& plant,
+                                 std::size_t missions, std::uint64_t seed,
+                                 const identify_options& options, std::size_t robots) {
+  const fleet_run run = fleet_against(make_dcm(plant, std::nullopt, convention::redistribute, {}),
+                                      world, 0, missions, seed, robots);
+  identify_options io = options;
+  return identify(plant, fleet_traces(run), io);
+}
+
+}  // namespace
+
+adaptation_experiment_result run_adaptation_testbed(const arena_scenario& world,
+                                                    const automaton& plant,
+                                                    const adaptation_experiment_options& o,
+                                                    const std::optional<identification>& before,
+                                                    std::size_t robots) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!world.change)
+    throw model_error(
+        fmt::format("the adaptation experiment needs an arena with a change "
+                    "after a mission ('change:'); {} has none",
+                    world.source.empty() ? world.name : world.source));
+  adaptation_experiment_result r;
+  r.change_at = world.change->after_mission;
+  r.missions = o.missions ? o.missions : r.change_at + 900;
+  r.seed = o.seed;
+  r.change = world.change->scale;
+  if (r.change_at >= r.missions)
+    throw model_error(
+        fmt::format("the adaptation experiment runs {} missions, but the arena "
+                    "changes only after mission {}",
+                    r.missions, r.change_at));
+  if (o.identify_missions == 0)
+    throw model_error("the adaptation experiment needs at least one identification mission");
+  robots = std::max<std::size_t>(1, robots);
+  adaptation_options adapt = o.adapt;
+  adapt.synchronous = true;
+  adapt.state_dir.clear();
+  adapt.log = {};
+  adapt.before_redesign = {};
+  r.adapt = adapt;
+  synthesis_options so = adapt.synthesis;
+  so.conv = o.conv;
+  so.initial_policy.reset();
+  so.on_iteration = {};
+  auto progress = [&](const std::string& stage) {
+    if (o.on_progress) o.on_progress(stage_progress{stage, 0, 0});
+  };
+
+  arena_scenario before_world = world;
+  before_world.change.reset();
+  const arena_scenario after_world = changed(world);
+
+  progress(fmt::format("enki adaptation: identification ({} missions{})", o.identify_missions,
+                       before ? " after the change" : " before and after the change"));
+  r.before = before ? *before
+                    : identify_on_arena(before_world, plant, o.identify_missions, o.identify_seed,
+                                        o.identify, robots);
+  r.after = identify_on_arena(after_world, plant, o.identify_missions, o.oracle_identify_seed,
+                              o.identify, robots);
+  r.fixed_rule = synthesize(r.before.plant, so);
+  r.oracle_rule = synthesize(r.after.plant, so);
+  if (!r.fixed_rule.converged || !r.oracle_rule.converged)
+    throw model_error("the adaptation experiment: a synthesis did not converge");
+  r.fixed_mu_after = closed_loop_mu_initial(r.after.plant, supervisor(r.fixed_rule.policy), o.conv);
+  r.oracle_mu_after = r.oracle_rule.mu[r.after.plant.initial()];
+  r.differing_states = differing_decision_states(plant, r.fixed_rule.policy, r.oracle_rule.policy);
+
+  progress(fmt::format(
+      "enki adaptation: fixed, adaptive, oracle and null over {} missions; stationary run of {}",
+      r.missions, o.stationary_missions));
+  const automaton& costed = r.before.plant;
+  std::vector<arena_mission> fixed_m, oracle_m, null_m, adaptive_m;
+  adaptation_status adaptive_status, stationary_status;
+  std::vector<std::function<void()>> tasks = {
+      [&] {
+        auto d = make_dcm(costed, r.fixed_rule.policy, o.conv, adapt);
+        adaptive_m = fleet_against(d, world, 0, r.missions, o.seed, 1).missions;
+        adaptive_status = d->adaptation();
+        if (o.stationary_missions > 0) {
+          auto s = make_dcm(costed, r.fixed_rule.policy, o.conv, adapt);
+          fleet_against(s, before_world, 0, o.stationary_missions, o.stationary_seed, 1);
+          stationary_status = s->adaptation();
+        }
+      },
+      [&] {
+        fixed_m = fleet_against(make_dcm(costed, r.fixed_rule.policy, o.conv, {}), world, 0,
+                                r.missions, o.seed, robots)
+                      .missions;
+        // The oracle: S* until the change, then the optimum of the changed arena, loaded into
+        // the running DCM between the two batches.
+        auto d = make_dcm(costed, r.fixed_rule.policy, o.conv, {});
+        oracle_m = fleet_against(d, world, 0, r.change_at, o.seed, robots).missions;
+        d->set_supervisor(supervisor(r.oracle_rule.policy), "oracle");
+        std::vector<arena_mission> later =
+            fleet_against(d, world, r.change_at, r.missions - r.change_at, o.seed, robots).missions;
+        oracle_m.insert(oracle_m.end(), std::make_move_iterator(later.begin()),
+                        std::make_move_iterator(later.end()));
+        null_m = fleet_against(make_dcm(plant, std::nullopt, o.conv, {}), world, 0, r.missions,
+                               o.seed, robots)
+                     .missions;
+      }};
+  detail::run_parallel(std::move(tasks), o.threads);
+
+  r.contenders.push_back(
+      contender_of_fleet("fixed", "fixed S*", plant, world, fixed_m, r.change_at));
+  r.contenders.push_back(
+      contender_of_fleet("adaptive", "adaptive DCM", plant, world, adaptive_m, r.change_at));
+  r.contenders.push_back(
+      contender_of_fleet("oracle", "oracle", plant, world, oracle_m, r.change_at));
+  r.contenders.push_back(
+      contender_of_fleet("null", "G (open plant)", plant, world, null_m, r.change_at));
+  collect_swaps(r, adaptive_status, stationary_status, o);
+  r.seconds = detail::seconds_since(t0);
+  return r;
 }
 
 }  // namespace musel

@@ -643,7 +643,8 @@ std::string delay_text(const adaptation_experiment_result& a) {
                            : std::string("none (no redesign after the change)");
 }
 
-std::string adaptation_gp(const adaptation_experiment_result& a, const std::string& stem) {
+std::string adaptation_gp(const adaptation_experiment_result& a, const std::string& stem,
+                          const std::string& engine) {
   std::string s = fmt::format(
       "# The adaptation experiment from {0}.csv (musel paper): cumulative performance of the\n"
       "# fixed S*, the adaptive DCM, the oracle and the open plant over the same missions; the\n"
@@ -660,9 +661,9 @@ std::string adaptation_gp(const adaptation_experiment_result& a, const std::stri
        "set xlabel \"mission\"\n"
        "set ylabel \"cumulative performance (sum of chi over the states entered)\"\n";
   s += fmt::format(
-      "set title \"Adaptation: the world changes after mission {} (seed {}, common random "
+      "set title \"Adaptation{}: the world changes after mission {} (seed {}, common random "
       "numbers)\\n{}\"\n",
-      a.change_at, a.seed, change_text(a));
+      engine.empty() ? "" : ", " + engine, a.change_at, a.seed, change_text(a));
   s += fmt::format(
       "set arrow from {0}, graph 0 to {0}, graph 1 nohead lw 2 lc rgb \"#cc0000\"\n"
       "set label \"change\" at {0}, graph 0.04 right offset -0.5,0 textcolor rgb \"#cc0000\"\n",
@@ -686,27 +687,35 @@ std::string adaptation_gp(const adaptation_experiment_result& a, const std::stri
   return s + plot + "\n";
 }
 
-std::string adaptation_report_section(const paper_result& r, bool figures_drawn) {
-  const adaptation_experiment_result& a = *r.adaptation;
+// The adaptation section of one engine: `a` on `world` (a file), its data as stem.csv/.png.
+std::string adaptation_report_section(const paper_result& r, const adaptation_experiment_result& a,
+                                      const std::filesystem::path& world, const std::string& stem,
+                                      bool enki, bool figures_drawn) {
   const adaptation_options& ad = a.adapt;
   const std::size_t after = a.missions - a.change_at;
-  std::string md = "## Adaptation: a world that changes\n\n";
+  std::string md = enki ? "## Adaptation on physics: an arena that changes\n\n"
+                        : "## Adaptation: a world that changes\n\n";
   md += fmt::format(
-      "On-line adaptation (docs/adaptation.md in the musel sources) on `{}`: the world of "
-      "scenario.yaml for missions 0–{}, then {} from mission {} on. {} missions from seed {}, "
+      "On-line adaptation (docs/adaptation.md in the musel sources) on `{}`: {} for missions 0–{}, "
+      "then {} from mission {} on. {} missions from seed {}, "
       "every contender over the same ones (common random numbers). **Fixed S\\*** is the "
       "optimum of the costs identified from {} open-plant missions before the change (seed {}), "
       "kept throughout; the **adaptive DCM** starts from it, counts every mission it serves "
-      "(in process, `decide uniform`, synchronous redesigns) and redesigns when a state's "
+      "({}, `decide uniform`, synchronous redesigns) and redesigns when a state's "
       "costs drift (window {} visits, ε = {}, δ = {}, tested from {} visits, {} tests per "
       "window, θ = {}); the **oracle** switches at the change to the optimum of costs "
       "identified from {} open-plant missions of the changed world (seed {}); G is the open "
       "plant. Under the costs after the change, μ(initial) is {} for fixed S\\* and {} for the "
       "oracle's optimum; the two differ at {} states.\n\n",
-      r.drift_scenario.generic_string(), a.change_at - 1, change_text(a), a.change_at, a.missions,
-      a.seed, a.before.missions, r.identify_seed, ad.window, ad.drift.epsilon, ad.drift.delta,
-      ad.drift.min_visits, ad.drift.tests_per_window, ad.theta, a.after.missions,
-      r.identify_seed + 2, f4(a.fixed_mu_after), f4(a.oracle_mu_after), a.differing_states);
+      world.generic_string(), enki ? "the arena as written" : "the world of scenario.yaml",
+      a.change_at - 1, change_text(a), a.change_at, a.missions, a.seed, a.before.missions,
+      r.identify_seed,
+      enki ? "Enki robots against DCM servers on loopback TCP, the adaptive DCM's missions one "
+             "robot's, in order"
+           : "in process",
+      ad.window, ad.drift.epsilon, ad.drift.delta, ad.drift.min_visits, ad.drift.tests_per_window,
+      ad.theta, a.after.missions, r.identify_seed + 2, f4(a.fixed_mu_after), f4(a.oracle_mu_after),
+      a.differing_states);
   md += md_table(adaptation_header(a), adaptation_rows(a)) + "\n";
   md += fmt::format(
       "- **Detection delay**: {} from the change to the first swap (the first mission run "
@@ -755,10 +764,12 @@ std::string adaptation_report_section(const paper_result& r, bool figures_drawn)
       after, f2(a.contender("adaptive").cumulative_after_change),
       f2(a.contender("fixed").cumulative_after_change),
       f2(a.contender("oracle").cumulative_after_change));
-  md += figures_drawn ? "![Adaptation](adaptation.png)\n\n" : "";
-  md +=
-      "Data: [adaptation.csv](adaptation.csv) (`mission,fixed,adaptive,oracle,null`: the "
-      "cumulative performance after each mission).\n\n";
+  md += figures_drawn ? fmt::format("![Adaptation{}]({}.png)\n\n", enki ? " on physics" : "", stem)
+                      : "";
+  md += fmt::format(
+      "Data: [{0}.csv]({0}.csv) (`mission,fixed,adaptive,oracle,null`: the cumulative "
+      "performance after each mission).\n\n",
+      stem);
   return md;
 }
 
@@ -815,7 +826,12 @@ std::string build_report(const paper_result& r, const paper_options& o, bool fig
   md += "Data: [cumulative.csv](cumulative.csv) (cumulative performance after each mission).\n\n";
 
   if (r.enki) md += enki_report_section(r, figures_drawn);
-  if (r.adaptation) md += adaptation_report_section(r, figures_drawn);
+  if (r.adaptation)
+    md += adaptation_report_section(r, *r.adaptation, r.drift_scenario, "adaptation", false,
+                                    figures_drawn);
+  if (r.enki && r.enki->adaptation)
+    md += adaptation_report_section(r, *r.enki->adaptation, r.enki->arena_drift, "enki-adaptation",
+                                    true, figures_drawn);
 
   const qlearning_options& lo = r.learning_options;
   md += "## Q-learning\n\n";
@@ -884,6 +900,8 @@ std::string build_report(const paper_result& r, const paper_options& o, bool fig
         {"enki-traces.txt", "the identification missions' events, one mission per line"},
         {"enki-arena.png", "the arena with a mission's trajectory"},
         {"enki-supervisors/", "S1, S2, S* and the optimum as loaded into the DCM"}};
+    if (r.enki->adaptation)
+      md += "| enki-adaptation.csv | the adaptation experiment on physics |\n";
     for (const auto& [f, what] : enki_files) md += fmt::format("| {} | {} |\n", f, what);
   }
   md += "\n";
@@ -965,11 +983,10 @@ std::string paper_tables_text(const paper_result& r) {
     for (const auto& c : e.conclusions) s += fmt::format("- {}\n", c);
     s += enki_timing_text(e);
   }
-  if (r.adaptation) {
-    const adaptation_experiment_result& a = *r.adaptation;
-    s += fmt::format("\nAdaptation ({}: {} after mission {}; {} missions, seed {})\n",
-                     r.drift_scenario.generic_string(), change_text(a), a.change_at, a.missions,
-                     a.seed);
+  auto adaptation_text = [&](const adaptation_experiment_result& a,
+                             const std::filesystem::path& world, const char* engine) {
+    s += fmt::format("\nAdaptation{} ({}: {} after mission {}; {} missions, seed {})\n", engine,
+                     world.generic_string(), change_text(a), a.change_at, a.missions, a.seed);
     s += text_table(adaptation_header(a), adaptation_rows(a)) + "\n";
     s += fmt::format("detection delay: {}; redesigns at missions: {}\n", delay_text(a),
                      swaps_text(a));
@@ -978,7 +995,10 @@ std::string paper_tables_text(const paper_result& r) {
           fmt::format("stationary run: {} missions, {} false redesigns (budget {:.3f}, {} tests)\n",
                       a.stationary_missions, a.false_redesigns.size(), a.stationary_alpha_spent,
                       a.stationary_tests);
-  }
+  };
+  if (r.adaptation) adaptation_text(*r.adaptation, r.drift_scenario, "");
+  if (r.enki && r.enki->adaptation)
+    adaptation_text(*r.enki->adaptation, r.enki->arena_drift, " on physics");
   return s;
 }
 
@@ -1131,6 +1151,24 @@ paper_result run_paper(const paper_options& o) {
     e.mu_star = e.bed.optimal_rule.mu[ec.initial()];
     e.conclusions = measure_conclusions(e.supervisors, e.bed.paper_rule, e.bed.optimal_rule,
                                         e.bed.id, e.bed.ev.missions, e.optimum_is_best);
+    if (o.adaptation) {
+      const auto ta = clock_type::now();
+      e.arena_drift = o.arena_drift.empty() ? dir / "arena-drift.yaml" : o.arena_drift;
+      const arena_scenario drift_arena = read_arena_scenario(e.arena_drift);
+      progress("the adaptation experiment on physics");
+      adaptation_experiment_options ao;
+      ao.identify_missions = o.enki_adaptation_identify_missions;
+      ao.identify_seed = r.identify_seed;
+      ao.oracle_identify_seed = o.seed + 3;
+      ao.missions = o.enki_adaptation_missions;
+      ao.seed = o.seed;
+      ao.identify.theta = o.theta;
+      ao.stationary_missions = o.enki_adaptation_stationary_missions;
+      ao.stationary_seed = o.seed + 4;
+      ao.threads = o.threads;
+      e.adaptation = run_adaptation_testbed(drift_arena, plant, ao, e.bed.id, e.robots);
+      timed("the adaptation experiment on physics", seconds_since(ta));
+    }
     if (!o.out.empty())
       for (const std::string& f : e.bed.supervisor_files)
         r.files.push_back(
@@ -1179,9 +1217,14 @@ paper_result run_paper(const paper_options& o) {
                 to_trace_text(b.identify_traces));
       figures.emplace_back("enki-cumulative", cumulative_gp(b.ev, r.enki->supervisors,
                                                             "enki-cumulative", "Enki test bed"));
+      if (r.enki->adaptation) {
+        write("enki-adaptation.csv", adaptation_csv(*r.enki->adaptation));
+        figures.emplace_back("enki-adaptation", adaptation_gp(*r.enki->adaptation,
+                                                              "enki-adaptation", "Enki test bed"));
+      }
     }
     if (r.adaptation)
-      figures.emplace_back("adaptation", adaptation_gp(*r.adaptation, "adaptation"));
+      figures.emplace_back("adaptation", adaptation_gp(*r.adaptation, "adaptation", ""));
     for (const auto& [stem, script] : figures) write(stem + ".gp", script);
 
     if (o.figures) {
@@ -1246,6 +1289,7 @@ paper_result run_paper(const paper_options& o) {
                                           "evaluation of Q-learning's greedy policy",
                                           "the adaptation experiment",
                                           "the Enki test bed",
+                                          "the adaptation experiment on physics",
                                           "writing the files and figures"};
   auto rank = [&](const paper_stage_time& t) {
     return std::find(order.begin(), order.end(), t.stage) - order.begin();

@@ -144,6 +144,7 @@ nlohmann::json paper_to_json(const paper_result& r, const std::filesystem::path&
                  {"conclusions", e.conclusions},
                  {"stages", stages},
                  {"seconds", e.bed.seconds}};
+    if (e.adaptation) j["enki"]["adaptation"] = adaptation_json(*e.adaptation);
   }
   if (r.adaptation) j["adaptation"] = adaptation_json(*r.adaptation);
   j["optimum_is_best"] = r.optimum_is_best;

@@ -11,6 +11,7 @@
 /// fractions of a full charge. The origin is the arena's lower-left corner, y points up.
 #include <array>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -139,15 +140,40 @@ struct arena_scenario {
 
   scenario_events events;
 
+  /// None: the arena stays as written for every mission. Otherwise missions from
+  /// change->after_mission on run changed(*this) (docs/arena-format.md, "change"); its
+  /// fields are those of scalable_arena_fields().
+  std::optional<scenario_change> change;
+
   /// 1 / control_rate.
   double control_period() const { return 1.0 / control_rate; }
 };
+
+/// The fields an arena's change may scale, by the names `change.scale` uses:
+/// gripper_fault_rate, supply_fail_rate, robot_hits_full, robot_hits_empty, enemy_hits,
+/// robot_damage, enemy_damage (both at most 1 after scaling), enemy_max_speed,
+/// enemy_sight_range and enemy_leash. The geometry never changes.
+const std::vector<std::string>& scalable_arena_fields();
+
+/// The arena after its change: every scaled field multiplied by its factor, `change` removed
+/// (an arena without a change comes back as it is). Throws model_error for an unknown field,
+/// a factor that is not finite and > 0, or a changed arena that is invalid.
+arena_scenario changed(const arena_scenario& s);
+
+/// The world of mission `index`: `s` before its change (or without one), else `after`
+/// (changed(s), computed once by the caller).
+inline const arena_scenario& at_mission(const arena_scenario& s, const arena_scenario& after,
+                                        std::size_t index) {
+  return s.change && index >= s.change->after_mission ? after : s;
+}
 
 /// Distance from p to the box (0 inside it).
 double distance_to_box(const arena_box& b, vec2 p);
 
 /// Checks ranges and consistency (bodies inside the arena and clear of each other and of the
-/// obstacles, thresholds in order, positive sizes); throws model_error naming the field.
+/// obstacles, thresholds in order, positive sizes, and a change: after_mission ≥ 1, known
+/// fields named once, finite factors > 0, a valid changed arena); throws model_error naming
+/// the field.
 void validate(const arena_scenario& s);
 
 /// Parses an arena scenario (YAML, docs/arena-format.md). Throws parse_error with

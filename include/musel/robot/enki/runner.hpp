@@ -94,6 +94,11 @@ class arena_runner {
   explicit arena_runner(arena_scenario s);
 
   const arena_scenario& scenario() const noexcept { return scenario_; }
+  /// The arena mission `index` runs in: scenario() before its change (or without one),
+  /// changed(scenario()) from change->after_mission on.
+  const arena_scenario& scenario_at(std::size_t index) const noexcept {
+    return at_mission(scenario_, after_, index);
+  }
 
   /// Mission `index`: dcm.reset(stream_seed(seed, index, arena_decision_stream)), the report
   /// start_mission, then control steps until the mission ends. The world's randomness comes
@@ -106,6 +111,7 @@ class arena_runner {
 
  private:
   arena_scenario scenario_;
+  arena_scenario after_;  // changed(scenario_)
   std::shared_ptr<const arena_map> map_;
 };
 

@@ -14,6 +14,7 @@
 
 #include "musel/dcm/adaptation.hpp"
 #include "musel/identify/identify.hpp"
+#include "musel/robot/enki/arena.hpp"
 #include "musel/robot/scenario/scenario.hpp"
 #include "musel/robot/sim/engine.hpp"
 #include "musel/synth/synthesize.hpp"
@@ -117,6 +118,20 @@ struct adaptation_experiment_result {
 ///         read_scenario("examples/robot/scenario-drift.yaml"), plant, {});
 adaptation_experiment_result run_adaptation_experiment(
     const scenario& world, const automaton& plant, const adaptation_experiment_options& options);
+
+/// The same experiment on physics (docs/adaptation.md, "On physics"): Enki robots in `world`
+/// (an arena with a change) against DCM servers on loopback TCP, every event and decision
+/// over the wire. The identification before the change is `before` when given (the test bed's
+/// own identification of the arena as written), else identify_missions open-plant missions
+/// from identify_seed. The adaptive DCM and the stationary run have one robot, so that the
+/// missions reach the DCM in order and the swaps reproduce; the other contenders have
+/// `robots` robots at once (their missions do not depend on it). Missions 0: the change's
+/// mission + 900. Throws as run_adaptation_experiment, and dcm_unavailable when a loopback
+/// session fails.
+adaptation_experiment_result run_adaptation_testbed(
+    const arena_scenario& world, const automaton& plant,
+    const adaptation_experiment_options& options, const std::optional<identification>& before = {},
+    std::size_t robots = 2);
 
 /// `mission,<name>...`: every contender's cumulative performance after each mission (1-based).
 std::string adaptation_csv(const adaptation_experiment_result& r);

@@ -73,6 +73,15 @@ struct paper_options {
   bool adaptation = true;
   std::filesystem::path drift_scenario;
   std::size_t adaptation_stationary_missions = 5000;
+  /// With paper_engine::enki and adaptation: the experiment again on physics, on this arena
+  /// with a change (empty: robot_dir / "arena-drift.yaml"), the costs before the change those
+  /// the test bed identified, the oracle's from enki_adaptation_identify_missions missions of
+  /// the changed arena; enki_adaptation_missions missions (0: the change's mission + 900) and
+  /// a stationary run of enki_adaptation_stationary_missions.
+  std::filesystem::path arena_drift;
+  std::size_t enki_adaptation_missions = 0;
+  std::size_t enki_adaptation_identify_missions = 600;
+  std::size_t enki_adaptation_stationary_missions = 1000;
 };
 
 /// One contender of Table III.
@@ -111,6 +120,9 @@ struct paper_enki_result {
   double mu_star = 0.0;
   bool optimum_is_best = false;  ///< μ of the optimum ≥ every other contender's (1e-9)
   std::vector<std::string> conclusions;
+  /// The adaptation experiment on physics, and the arena it ran on.
+  std::optional<adaptation_experiment_result> adaptation;
+  std::filesystem::path arena_drift;
 };
 
 struct paper_result {
