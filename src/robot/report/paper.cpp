@@ -666,7 +666,7 @@ std::string adaptation_gp(const adaptation_experiment_result& a, const std::stri
       engine.empty() ? "" : ", " + engine, a.change_at, a.seed, change_text(a));
   s += fmt::format(
       "set arrow from {0}, graph 0 to {0}, graph 1 nohead lw 2 lc rgb \"#cc0000\"\n"
-      "set label \"change\" at {0}, graph 0.04 right offset -0.5,0 textcolor rgb \"#cc0000\"\n",
+      "set label \"change\" at {0}, graph 0.5 right offset -0.5,0 textcolor rgb \"#cc0000\"\n",
       a.change_at);
   for (std::size_t i = 0; i < a.swaps.size(); ++i)
     s += fmt::format(
