@@ -40,6 +40,16 @@ std::string error_of(const std::string& file) {
   return "";
 }
 
+// The first diagnostic of parsing `text` as an arena ("no error" if it parses).
+std::string message(const std::string& text) {
+  try {
+    parse_arena_scenario_yaml(text, "t.yaml");
+  } catch (const parse_error& e) {
+    return e.diagnostics().front().str();
+  }
+  return std::string("no error");
+}
+
 // ---------------------------------------------------------------- scenario files
 
 TEST(EnkiArena, ReadsTheShippedArena) {
@@ -72,14 +82,6 @@ TEST(EnkiArena, LocatedErrors) {
 }
 
 TEST(EnkiArena, RejectsOtherFiles) {
-  auto message = [](const std::string& text) {
-    try {
-      parse_arena_scenario_yaml(text, "t.yaml");
-    } catch (const parse_error& e) {
-      return e.diagnostics().front().str();
-    }
-    return std::string("no error");
-  };
   EXPECT_EQ(message("musel-scenario: 1\n"),
             "t.yaml:1:1: this is a scenario of the abstract simulator, not an arena (an arena "
             "starts with 'musel-arena: 1'; see docs/arena-format.md)");
@@ -370,14 +372,6 @@ TEST(EnkiArena, TheShippedDriftArenaReadsAndChanges) {
 }
 
 TEST(EnkiArena, AChangeIsCheckedLikeTheRest) {
-  auto message = [](const std::string& text) {
-    try {
-      parse_arena_scenario_yaml(text, "t.yaml");
-    } catch (const parse_error& e) {
-      return e.diagnostics().front().str();
-    }
-    return std::string("no error");
-  };
   EXPECT_EQ(message("musel-arena: 1\nchange: {after_mission: 5, scale: {enemy_hit: 2}}\n"),
             "t.yaml:2:36: unknown key 'enemy_hit' in 'change.scale' (did you mean "
             "'enemy_hits'?)");

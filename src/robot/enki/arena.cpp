@@ -294,44 +294,15 @@ class arena_reader : detail::yaml_fields {
                   }}});
           }},
          {"events", [&](const YAML::Node& v) { read_scenario_events(*this, v, s.events); }},
-         {"change", [&](const YAML::Node& v) { s.change = read_change(v); }}});
+         {"change", [&](const YAML::Node& v) {
+            s.change =
+                read_scenario_change(*this, v, scalable_arena_fields(), "arena", "{enemy_hits: 2}");
+          }}});
     check_document([&] { validate(s); });
     return s;
   }
 
  private:
-  // change: {after_mission: N, scale: {field: factor, ...}}; both keys are required.
-  scenario_change read_change(const YAML::Node& v) {
-    scenario_change c;
-    bool after = false;
-    bool scale = false;
-    map(v, "change",
-        {{"after_mission",
-          [&](const YAML::Node& n) {
-            const long long k = integer(n, "change.after_mission");
-            if (k < 1) fail(n, "change.after_mission must be >= 1");
-            c.after_mission = static_cast<std::size_t>(k);
-            after = true;
-          }},
-         {"scale", [&](const YAML::Node& n) {
-            std::vector<entry> fields;
-            for (const std::string& name : scalable_arena_fields())
-              fields.push_back({name, [this, &c, name](const YAML::Node& f) {
-                                  const double x = number(f, "change.scale." + name);
-                                  if (!(x > 0.0))
-                                    fail(f,
-                                         fmt::format("change.scale.{} must be a factor > 0", name));
-                                  c.scale.emplace_back(name, x);
-                                }});
-            map(n, "change.scale", fields);
-            if (c.scale.empty()) fail(n, "change.scale names no field to scale");
-            scale = true;
-          }}});
-    if (!after) fail(v, "change needs after_mission (the first mission of the changed arena)");
-    if (!scale) fail(v, "change needs scale (the factors, e.g. {enemy_hits: 2})");
-    return c;
-  }
-
   handler positive(double& out, std::string what) {
     return [this, &out, what](const YAML::Node& n) {
       const double v = number(n, what);

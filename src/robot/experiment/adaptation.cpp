@@ -100,6 +100,54 @@ std::size_t differing_decision_states(const automaton& g, const state_feedback& 
   return n;
 }
 
+// What both engines check and set before their missions: the change, the run's length (0:
+// the change's mission + `after`), the adaptive DCM's options (synchronous, no state folder,
+// no hooks) in r.adapt; returns the synthesis of S*, the oracle and the redesigns.
+synthesis_options begin(adaptation_experiment_result& r,
+                        const std::optional<scenario_change>& change, const std::string& source,
+                        const char* what, std::size_t after,
+                        const adaptation_experiment_options& o) {
+  if (!change)
+    throw model_error(
+        fmt::format("the adaptation experiment needs {} with a change after a "
+                    "mission ('change:'); {} has none",
+                    what, source));
+  r.change_at = change->after_mission;
+  r.missions = o.missions ? o.missions : r.change_at + after;
+  r.seed = o.seed;
+  r.change = change->scale;
+  if (r.change_at >= r.missions)
+    throw model_error(
+        fmt::format("the adaptation experiment runs {} missions, but the world "
+                    "changes only after mission {}",
+                    r.missions, r.change_at));
+  if (o.identify_missions == 0)
+    throw model_error("the adaptation experiment needs at least one identification mission");
+  r.adapt = o.adapt;
+  r.adapt.synchronous = true;
+  r.adapt.state_dir.clear();
+  r.adapt.log = {};
+  r.adapt.before_redesign = {};
+  synthesis_options so = r.adapt.synthesis;
+  so.conv = o.conv;
+  so.initial_policy.reset();
+  so.on_iteration = {};
+  return so;
+}
+
+// S* from the costs before the change, the oracle's optimum from those after, and how they
+// compare under the costs after.
+void synthesize_both(adaptation_experiment_result& r, const automaton& plant,
+                     const synthesis_options& so, convention conv) {
+  r.fixed_rule = synthesize(r.before.plant, so);
+  r.oracle_rule = synthesize(r.after.plant, so);
+  if (!r.fixed_rule.converged || !r.oracle_rule.converged)
+    throw model_error("the adaptation experiment: a synthesis did not converge");
+  r.fixed_mu_after = closed_loop_mu_initial(r.after.plant, supervisor(r.fixed_rule.policy), conv);
+  r.oracle_mu_after = r.oracle_rule.mu[r.after.plant.initial()];
+  r.differing_states = differing_decision_states(plant, r.fixed_rule.policy, r.oracle_rule.policy);
+}
+
 // The adaptive DCM's redesigns as swaps, the detection delay, and the stationary run's.
 void collect_swaps(adaptation_experiment_result& r, const adaptation_status& adaptive,
                    const adaptation_status& stationary, const adaptation_experiment_options& o) {
@@ -149,33 +197,10 @@ adaptation_experiment_result run_adaptation_experiment(const scenario& world,
                                                        const automaton& plant,
                                                        const adaptation_experiment_options& o) {
   const auto t0 = std::chrono::steady_clock::now();
-  if (!world.change)
-    throw model_error(
-        fmt::format("the adaptation experiment needs a scenario with a change "
-                    "after a mission ('change:'); {} has none",
-                    world.source.empty() ? world.name : world.source));
   adaptation_experiment_result r;
-  r.change_at = world.change->after_mission;
-  r.missions = o.missions ? o.missions : r.change_at + 2400;
-  r.seed = o.seed;
-  r.change = world.change->scale;
-  if (r.change_at >= r.missions)
-    throw model_error(
-        fmt::format("the adaptation experiment runs {} missions, but the world "
-                    "changes only after mission {}",
-                    r.missions, r.change_at));
-  if (o.identify_missions == 0)
-    throw model_error("the adaptation experiment needs at least one identification mission");
-  adaptation_options adapt = o.adapt;
-  adapt.synchronous = true;
-  adapt.state_dir.clear();
-  adapt.log = {};
-  adapt.before_redesign = {};
-  r.adapt = adapt;
-  synthesis_options so = adapt.synthesis;
-  so.conv = o.conv;
-  so.initial_policy.reset();
-  so.on_iteration = {};
+  const synthesis_options so = begin(
+      r, world.change, world.source.empty() ? world.name : world.source, "a scenario", 2400, o);
+  const adaptation_options& adapt = r.adapt;
 
   std::mutex progress_mutex;
   auto progress = [&](const std::string& stage) {
@@ -201,13 +226,7 @@ adaptation_experiment_result run_adaptation_experiment(const scenario& world,
                                                            o.oracle_identify_seed, o.identify);
                         }},
                        o.threads);
-  r.fixed_rule = synthesize(r.before.plant, so);
-  r.oracle_rule = synthesize(r.after.plant, so);
-  if (!r.fixed_rule.converged || !r.oracle_rule.converged)
-    throw model_error("the adaptation experiment: a synthesis did not converge");
-  r.fixed_mu_after = closed_loop_mu_initial(r.after.plant, supervisor(r.fixed_rule.policy), o.conv);
-  r.oracle_mu_after = r.oracle_rule.mu[r.after.plant.initial()];
-  r.differing_states = differing_decision_states(plant, r.fixed_rule.policy, r.oracle_rule.policy);
+  synthesize_both(r, plant, so, o.conv);
 
   run_options ro;
   ro.missions = r.missions;
@@ -342,34 +361,11 @@ adaptation_experiment_result run_adaptation_testbed(const arena_scenario& world,
                                                     const std::optional<identification>& before,
                                                     std::size_t robots) {
   const auto t0 = std::chrono::steady_clock::now();
-  if (!world.change)
-    throw model_error(
-        fmt::format("the adaptation experiment needs an arena with a change "
-                    "after a mission ('change:'); {} has none",
-                    world.source.empty() ? world.name : world.source));
   adaptation_experiment_result r;
-  r.change_at = world.change->after_mission;
-  r.missions = o.missions ? o.missions : r.change_at + 900;
-  r.seed = o.seed;
-  r.change = world.change->scale;
-  if (r.change_at >= r.missions)
-    throw model_error(
-        fmt::format("the adaptation experiment runs {} missions, but the arena "
-                    "changes only after mission {}",
-                    r.missions, r.change_at));
-  if (o.identify_missions == 0)
-    throw model_error("the adaptation experiment needs at least one identification mission");
+  const synthesis_options so =
+      begin(r, world.change, world.source.empty() ? world.name : world.source, "an arena", 900, o);
+  const adaptation_options& adapt = r.adapt;
   robots = std::max<std::size_t>(1, robots);
-  adaptation_options adapt = o.adapt;
-  adapt.synchronous = true;
-  adapt.state_dir.clear();
-  adapt.log = {};
-  adapt.before_redesign = {};
-  r.adapt = adapt;
-  synthesis_options so = adapt.synthesis;
-  so.conv = o.conv;
-  so.initial_policy.reset();
-  so.on_iteration = {};
   auto progress = [&](const std::string& stage) {
     if (o.on_progress) o.on_progress(stage_progress{stage, 0, 0});
   };
@@ -385,13 +381,7 @@ adaptation_experiment_result run_adaptation_testbed(const arena_scenario& world,
                                         o.identify, robots);
   r.after = identify_on_arena(after_world, plant, o.identify_missions, o.oracle_identify_seed,
                               o.identify, robots);
-  r.fixed_rule = synthesize(r.before.plant, so);
-  r.oracle_rule = synthesize(r.after.plant, so);
-  if (!r.fixed_rule.converged || !r.oracle_rule.converged)
-    throw model_error("the adaptation experiment: a synthesis did not converge");
-  r.fixed_mu_after = closed_loop_mu_initial(r.after.plant, supervisor(r.fixed_rule.policy), o.conv);
-  r.oracle_mu_after = r.oracle_rule.mu[r.after.plant.initial()];
-  r.differing_states = differing_decision_states(plant, r.fixed_rule.policy, r.oracle_rule.policy);
+  synthesize_both(r, plant, so, o.conv);
 
   progress(fmt::format(
       "enki adaptation: fixed, adaptive, oracle and null over {} missions; stationary run of {}",

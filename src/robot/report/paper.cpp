@@ -369,6 +369,18 @@ std::string identification_gp(const paper_result& r) {
   return s + plot + "\n";
 }
 
+// The terminal and axes of a figure of cumulative performance over missions.
+std::string cumulative_axes_gp() {
+  return "set terminal pngcairo size 1000,600 font \"Sans,11\"\n"
+         "set output outfile\n"
+         "set datafile separator \",\"\n"
+         "set termoption noenhanced\n"
+         "set key left top\n"
+         "set grid\n"
+         "set xlabel \"mission\"\n"
+         "set ylabel \"cumulative performance (sum of chi over the states entered)\"\n";
+}
+
 std::string cumulative_gp(const evaluation& ev, const std::vector<paper_supervisor>& sups,
                           const std::string& stem, const std::string& engine) {
   std::string s = fmt::format(
@@ -376,14 +388,7 @@ std::string cumulative_gp(const evaluation& ev, const std::vector<paper_supervis
       "# every supervisor over the same missions{1}. Run in this folder: gnuplot {0}.gp\n"
       "if (!exists(\"outfile\")) outfile = \"{0}.png\"\n",
       stem, engine.empty() ? "" : " (" + engine + ")");
-  s += "set terminal pngcairo size 1000,600 font \"Sans,11\"\n"
-       "set output outfile\n"
-       "set datafile separator \",\"\n"
-       "set termoption noenhanced\n"
-       "set key left top\n"
-       "set grid\n"
-       "set xlabel \"mission\"\n"
-       "set ylabel \"cumulative performance (sum of chi over the states entered)\"\n";
+  s += cumulative_axes_gp();
   s += fmt::format(
       "set title \"Figure 5{}: cumulative performance over {} missions (seed {}, common random "
       "numbers)\"\n",
@@ -652,14 +657,7 @@ std::string adaptation_gp(const adaptation_experiment_result& a, const std::stri
       "gnuplot {0}.gp\n"
       "if (!exists(\"outfile\")) outfile = \"{0}.png\"\n",
       stem);
-  s += "set terminal pngcairo size 1000,600 font \"Sans,11\"\n"
-       "set output outfile\n"
-       "set datafile separator \",\"\n"
-       "set termoption noenhanced\n"
-       "set key left top\n"
-       "set grid\n"
-       "set xlabel \"mission\"\n"
-       "set ylabel \"cumulative performance (sum of chi over the states entered)\"\n";
+  s += cumulative_axes_gp();
   s += fmt::format(
       "set title \"Adaptation{}: the world changes after mission {} (seed {}, common random "
       "numbers)\\n{}\"\n",
@@ -685,6 +683,24 @@ std::string adaptation_gp(const adaptation_experiment_result& a, const std::stri
                         colours[i % colours.size()], detail::gnuplot_double_quoted(c.name));
   }
   return s + plot + "\n";
+}
+
+// The adaptation experiment's options in the paper's run: the seeds of paper_options (the
+// identification before the change seed + 1, after it seed + 3, the stationary run seed + 4).
+adaptation_experiment_options adaptation_options_for(const paper_options& o,
+                                                     std::size_t identify_missions,
+                                                     std::size_t missions, std::size_t stationary) {
+  adaptation_experiment_options ao;
+  ao.identify_missions = identify_missions;
+  ao.identify_seed = o.seed + 1;
+  ao.oracle_identify_seed = o.seed + 3;
+  ao.missions = missions;
+  ao.seed = o.seed;
+  ao.identify.theta = o.theta;
+  ao.stationary_missions = stationary;
+  ao.stationary_seed = o.seed + 4;
+  ao.threads = o.threads;
+  return ao;
 }
 
 // The adaptation section of one engine: `a` on `world` (a file), its data as stem.csv/.png.
@@ -1097,15 +1113,8 @@ paper_result run_paper(const paper_options& o) {
                   timed("evaluation of G, S1, S2, S*, optimal", r.ev.seconds);
                   if (!drift_world) return;
                   progress("the adaptation experiment");
-                  adaptation_experiment_options ao;
-                  ao.identify_missions = o.identify_missions;
-                  ao.identify_seed = r.identify_seed;
-                  ao.oracle_identify_seed = o.seed + 3;
-                  ao.seed = o.seed;
-                  ao.identify.theta = o.theta;
-                  ao.stationary_missions = o.adaptation_stationary_missions;
-                  ao.stationary_seed = o.seed + 4;
-                  ao.threads = o.threads;
+                  const adaptation_experiment_options ao = adaptation_options_for(
+                      o, o.identify_missions, 0, o.adaptation_stationary_missions);
                   r.adaptation = run_adaptation_experiment(*drift_world, plant, ao);
                   timed("the adaptation experiment", r.adaptation->seconds);
                 }},
@@ -1156,16 +1165,9 @@ paper_result run_paper(const paper_options& o) {
       e.arena_drift = o.arena_drift.empty() ? dir / "arena-drift.yaml" : o.arena_drift;
       const arena_scenario drift_arena = read_arena_scenario(e.arena_drift);
       progress("the adaptation experiment on physics");
-      adaptation_experiment_options ao;
-      ao.identify_missions = o.enki_adaptation_identify_missions;
-      ao.identify_seed = r.identify_seed;
-      ao.oracle_identify_seed = o.seed + 3;
-      ao.missions = o.enki_adaptation_missions;
-      ao.seed = o.seed;
-      ao.identify.theta = o.theta;
-      ao.stationary_missions = o.enki_adaptation_stationary_missions;
-      ao.stationary_seed = o.seed + 4;
-      ao.threads = o.threads;
+      const adaptation_experiment_options ao =
+          adaptation_options_for(o, o.enki_adaptation_identify_missions, o.enki_adaptation_missions,
+                                 o.enki_adaptation_stationary_missions);
       e.adaptation = run_adaptation_testbed(drift_arena, plant, ao, e.bed.id, e.robots);
       timed("the adaptation experiment on physics", seconds_since(ta));
     }

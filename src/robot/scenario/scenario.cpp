@@ -263,44 +263,15 @@ class scenario_reader : detail::yaml_fields {
                   }}});
           }},
          {"events", [&](const YAML::Node& v) { read_scenario_events(*this, v, s.events); }},
-         {"change", [&](const YAML::Node& v) { s.change = read_change(v); }}});
+         {"change", [&](const YAML::Node& v) {
+            s.change = read_scenario_change(*this, v, scalable_scenario_fields(), "world",
+                                            "{enemy_rate: 3}");
+          }}});
     check_document([&] { validate(s); });
     return s;
   }
 
  private:
-  // change: {after_mission: N, scale: {field: factor, ...}}; both keys are required.
-  scenario_change read_change(const YAML::Node& v) {
-    scenario_change c;
-    bool after = false;
-    bool scale = false;
-    map(v, "change",
-        {{"after_mission",
-          [&](const YAML::Node& n) {
-            const long long k = integer(n, "change.after_mission");
-            if (k < 1) fail(n, "change.after_mission must be >= 1");
-            c.after_mission = static_cast<std::size_t>(k);
-            after = true;
-          }},
-         {"scale", [&](const YAML::Node& n) {
-            std::vector<entry> fields;
-            for (const std::string& name : scalable_scenario_fields())
-              fields.push_back({name, [this, &c, name](const YAML::Node& f) {
-                                  const double x = number(f, "change.scale." + name);
-                                  if (x <= 0.0)
-                                    fail(f,
-                                         fmt::format("change.scale.{} must be a factor > 0", name));
-                                  c.scale.emplace_back(name, x);
-                                }});
-            map(n, "change.scale", fields);
-            if (c.scale.empty()) fail(n, "change.scale names no field to scale");
-            scale = true;
-          }}});
-    if (!after) fail(v, "change needs after_mission (the first mission of the changed world)");
-    if (!scale) fail(v, "change needs scale (the factors, e.g. {enemy_rate: 3})");
-    return c;
-  }
-
   handler law(duration_law& out, std::string what) {
     return [this, &out, what](const YAML::Node& n) {
       map(n, what,
@@ -327,6 +298,41 @@ scenario parse_scenario_yaml(const std::string& text, const std::string& source)
 
 scenario read_scenario(const std::filesystem::path& file) {
   return parse_scenario_yaml(detail::read_file(file, "the scenario file"), file.string());
+}
+
+scenario_change read_scenario_change(const detail::yaml_fields& y, const YAML::Node& v,
+                                     const std::vector<std::string>& names,
+                                     const std::string& world, const std::string& example) {
+  scenario_change c;
+  bool after = false;
+  bool scale = false;
+  y.map(v, "change",
+        {{"after_mission",
+          [&](const YAML::Node& n) {
+            const long long k = y.integer(n, "change.after_mission");
+            if (k < 1) y.fail(n, "change.after_mission must be >= 1");
+            c.after_mission = static_cast<std::size_t>(k);
+            after = true;
+          }},
+         {"scale", [&](const YAML::Node& n) {
+            std::vector<detail::yaml_fields::entry> fields;
+            for (const std::string& name : names)
+              fields.push_back(
+                  {name, [&y, &c, name](const YAML::Node& f) {
+                     const double x = y.number(f, "change.scale." + name);
+                     if (!(x > 0.0))
+                       y.fail(f, fmt::format("change.scale.{} must be a factor > 0", name));
+                     c.scale.emplace_back(name, x);
+                   }});
+            y.map(n, "change.scale", fields);
+            if (c.scale.empty()) y.fail(n, "change.scale names no field to scale");
+            scale = true;
+          }}});
+  if (!after)
+    y.fail(v,
+           fmt::format("change needs after_mission (the first mission of the changed {})", world));
+  if (!scale) y.fail(v, fmt::format("change needs scale (the factors, e.g. {})", example));
+  return c;
 }
 
 void read_scenario_events(const detail::yaml_fields& y, const YAML::Node& node,
