@@ -1160,6 +1160,7 @@ paper_result run_paper(const paper_options& o) {
     e.mu_star = e.bed.optimal_rule.mu[ec.initial()];
     e.conclusions = measure_conclusions(e.supervisors, e.bed.paper_rule, e.bed.optimal_rule,
                                         e.bed.id, e.bed.ev.missions, e.optimum_is_best);
+    const double bed_seconds = seconds_since(t);  // the adaptation on physics is timed apart
     if (o.adaptation) {
       const auto ta = clock_type::now();
       e.arena_drift = o.arena_drift.empty() ? dir / "arena-drift.yaml" : o.arena_drift;
@@ -1176,7 +1177,7 @@ paper_result run_paper(const paper_options& o) {
         r.files.push_back(
             std::filesystem::relative(std::filesystem::path(f), o.out).generic_string());
     r.enki = std::move(e);
-    timed("the Enki test bed", seconds_since(t));
+    timed("the Enki test bed", bed_seconds);
   }
 
   r.table4 = build_table4(r, identify_seconds, synth_seconds);
