@@ -40,6 +40,7 @@ set(MUSEL_SOURCES
   src/dcm/learner.cpp
   src/dcm/journal.cpp
   src/dcm/auth.cpp
+  src/dcm/dcm_policy.cpp
 )
 
 # musel::robot, the paper's application: the robot's scenario and mission simulator, mission
@@ -55,6 +56,7 @@ set(MUSEL_ROBOT_SOURCES
   src/robot/enki/runner.cpp
   src/robot/testbed/testbed.cpp
   src/robot/experiment/experiment.cpp
+  src/robot/experiment/adaptation.cpp
   src/robot/report/gnuplot.cpp
   src/robot/report/snapshot.cpp
   src/robot/report/paper.cpp

@@ -14,6 +14,7 @@
 
 #include "musel/identify/identify.hpp"
 #include "musel/learn/qlearning.hpp"
+#include "musel/robot/experiment/adaptation.hpp"
 #include "musel/robot/experiment/experiment.hpp"
 #include "musel/robot/sim/evaluate.hpp"
 #include "musel/synth/synthesize.hpp"
@@ -64,6 +65,23 @@ struct paper_options {
   /// The mission of the optimum's evaluation drawn in the arena picture (none: the returned
   /// mission with the most events).
   std::optional<std::size_t> snapshot_mission;
+  /// The adaptation experiment (docs/adaptation.md, "The experiment") on the drift scenario
+  /// (empty: robot_dir / "scenario-drift.yaml"): fixed S*, the adaptive DCM, the oracle and
+  /// the open plant over the same missions of a world that changes, and a stationary run of
+  /// adaptation_stationary_missions for the false redesigns. Seeds: evaluation seed,
+  /// identification seed + 1 (before the change) and seed + 3 (after), stationary seed + 4.
+  bool adaptation = true;
+  std::filesystem::path drift_scenario;
+  std::size_t adaptation_stationary_missions = 5000;
+  /// With paper_engine::enki and adaptation: the experiment again on physics, on this arena
+  /// with a change (empty: robot_dir / "arena-drift.yaml"), the costs before the change those
+  /// the test bed identified, the oracle's from enki_adaptation_identify_missions missions of
+  /// the changed arena; enki_adaptation_missions missions (0: the change's mission + 900) and
+  /// a stationary run of enki_adaptation_stationary_missions.
+  std::filesystem::path arena_drift;
+  std::size_t enki_adaptation_missions = 0;
+  std::size_t enki_adaptation_identify_missions = 600;
+  std::size_t enki_adaptation_stationary_missions = 1000;
 };
 
 /// One contender of Table III.
@@ -102,6 +120,9 @@ struct paper_enki_result {
   double mu_star = 0.0;
   bool optimum_is_best = false;  ///< μ of the optimum ≥ every other contender's (1e-9)
   std::vector<std::string> conclusions;
+  /// The adaptation experiment on physics, and the arena it ran on.
+  std::optional<adaptation_experiment_result> adaptation;
+  std::filesystem::path arena_drift;
 };
 
 struct paper_result {
@@ -129,6 +150,9 @@ struct paper_result {
   double seconds = 0.0;
   std::string report;                     ///< report.md
   std::optional<paper_enki_result> enki;  ///< with paper_engine::enki
+  /// With paper_options::adaptation, and the scenario file it ran on.
+  std::optional<adaptation_experiment_result> adaptation;
+  std::filesystem::path drift_scenario;
 };
 
 /// Runs everything. Throws parse_error or model_error for unreadable or invalid inputs (an
