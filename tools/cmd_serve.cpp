@@ -27,6 +27,8 @@ struct serve_args {
   unsigned port = 0;
   std::size_t sessions = 0;
   std::size_t max_sessions = 256;
+  std::size_t max_sessions_per_peer = 64;
+  double idle_timeout = 60.0;
   bool no_load = false;
   // --adapt and its parameters (docs/adaptation.md).
   bool adapt = false;
@@ -87,6 +89,8 @@ void run_serve(const serve_args& a) {
   o.port = static_cast<std::uint16_t>(a.port);
   o.stop_after_sessions = a.sessions;
   o.max_sessions = a.max_sessions;
+  o.max_sessions_per_peer = a.max_sessions_per_peer;
+  o.idle_timeout = std::chrono::milliseconds(static_cast<long long>(a.idle_timeout * 1000.0));
   o.allow_load = !a.no_load;
   if (a.supervisors) {
     if (!std::filesystem::is_directory(*a.supervisors))
@@ -167,6 +171,13 @@ void register_serve(CLI::App& app) {
   cmd->add_option("--sessions", a->sessions, "Exit 0 after this many sessions have ended");
   cmd->add_option("--max-sessions", a->max_sessions, "Sessions open at once, at most")
       ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--max-sessions-per-peer", a->max_sessions_per_peer,
+                  "Sessions open at once from one address, at most (0: no limit)")
+      ->capture_default_str();
+  cmd->add_option("--idle-timeout", a->idle_timeout,
+                  "Seconds a session may send nothing before it is closed (0: never)")
+      ->check(CLI::Range(0.0, 86400.0))
       ->capture_default_str();
   cmd->add_flag("--no-load", a->no_load, "Refuse 'load' requests (no supervisor hot swap)");
   cmd->add_option("--supervisors", a->supervisors,

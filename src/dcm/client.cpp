@@ -42,6 +42,9 @@ struct tcp_link::impl {
   tcp::socket socket{io};
   std::string buffer;  // bytes read past the last line
   std::string greeting;
+  // The server's idle timeout (0: none) and the last request: probe() pings a quiet link.
+  std::chrono::milliseconds idle_timeout{0};
+  std::chrono::steady_clock::time_point last_sent{};
   std::uint64_t session = 0;
   std::uint64_t next_id = 1;
   bool open = false;
@@ -109,11 +112,16 @@ struct tcp_link::impl {
                          hello.is_object() ? string_of(hello, "message") : greeting));
     }
     session = unsigned_of(hello, "session").value_or(0);
+    idle_timeout = std::chrono::milliseconds(0);
+    if (auto it = hello.find("idle_timeout"); it != hello.end() && it->is_number())
+      idle_timeout = std::chrono::milliseconds(static_cast<long long>(it->get<double>() * 1000.0));
+    last_sent = std::chrono::steady_clock::now();
     next_id = 1;
   }
 
   void send(std::string_view line) {
     if (!open) fail("the link is closed");
+    last_sent = std::chrono::steady_clock::now();
     std::string data;
     data.reserve(line.size() + 1);
     data.append(line);
@@ -183,8 +191,21 @@ bool tcp_link::probe() {
     const ssize_t n = ::recv(p.fd, &c, 1, MSG_PEEK | MSG_DONTWAIT);
     gone = n == 0 || (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR);
   }
-  if (gone) impl_->drop();
-  return !gone;
+  if (gone) {
+    impl_->drop();
+    return false;
+  }
+  // Keep a quiet session (a robot searching for minutes) from the server's idle timeout.
+  if (impl_->idle_timeout.count() > 0 &&
+      std::chrono::steady_clock::now() - impl_->last_sent > impl_->idle_timeout / 3) {
+    try {
+      const json pong = json::parse(request(R"({"type":"ping"})"), nullptr, false);
+      if (!pong.is_object() || string_of(pong, "type") != "pong") impl_->drop();
+    } catch (const dcm_unavailable&) {
+      return false;
+    }
+  }
+  return impl_->open;
 }
 
 bool tcp_link::connected() const noexcept {

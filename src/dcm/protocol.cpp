@@ -30,7 +30,7 @@ ojson nullable(const std::string& s) {
   return s.empty() ? ojson(nullptr) : ojson(s);
 }
 
-const std::vector<std::string> request_types{"hello", "reset", "event",      "decide",
+const std::vector<std::string> request_types{"hello", "reset", "event",      "decide", "ping",
                                              "stats", "load",  "adaptation", "bye"};
 
 struct request_error {
@@ -288,10 +288,24 @@ std::string dcm_connection::full_greeting() const {
   j["convention"] = to_string(dcm_.conv());
   j["session"] = session_.id();
   j["max_line"] = max_line_;
+  j["idle_timeout"] = static_cast<double>(idle_timeout_.count()) / 1000.0;
   j["controllable"] = dcm_.controllable_names();
   j["events"] = dcm_.event_names();
   add_state(j, session_);
   return dump(j);
+}
+
+std::string dcm_connection::timed_out(std::chrono::milliseconds after) {
+  session_.refuse(dcm_error::timeout, "");
+  ojson reply;
+  reply["type"] = "error";
+  reply["ok"] = false;
+  reply["code"] = to_string(dcm_error::timeout);
+  reply["message"] = fmt::format(
+      "no request for {} s: the session is closed (send a ping to "
+      "keep an idle session)",
+      static_cast<double>(after.count()) / 1000.0);
+  return dump(reply);
 }
 
 std::string dcm_connection::line_too_long(std::size_t limit) {
@@ -558,6 +572,9 @@ std::variant<std::string, dcm_connection::deferred> dcm_connection::handle_or_de
       reply["type"] = "adaptation";
       reply["ok"] = true;
       for (auto& [key, value] : body.items()) reply[key] = std::move(value);
+    } else if (type == "ping") {
+      reply["type"] = "pong";
+      reply["ok"] = true;
     } else if (type == "bye") {
       reply["type"] = "bye";
       reply["ok"] = true;

@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <cstring>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 #include <thread>
@@ -44,6 +45,10 @@ struct dcm_server::impl {
 
   // I/O thread only.
   std::unordered_map<connection*, std::shared_ptr<connection>> open;
+  std::unordered_map<std::string, std::size_t> per_peer;  // open sessions by remote address
+  // Refusals and accept failures are logged at most once a second, with how many there were.
+  std::chrono::steady_clock::time_point last_refusal_log{};
+  std::size_t refusals_unlogged = 0;
   std::size_t ended = 0;
   bool shutting_down = false;
 
@@ -56,8 +61,20 @@ struct dcm_server::impl {
   void log(const std::string& line) {
     if (o.log) o.log(line);
   }
+  void log_refusal(const std::string& line) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_refusal_log < std::chrono::seconds(1)) {
+      ++refusals_unlogged;
+      return;
+    }
+    log(refusals_unlogged
+            ? fmt::format("{} ({} more since the last such line)", line, refusals_unlogged)
+            : line);
+    refusals_unlogged = 0;
+    last_refusal_log = now;
+  }
   void accept();
-  void reject(tcp::socket socket);
+  void reject(tcp::socket socket, const std::string& why);
   void closed(connection* c);
   void shutdown();
 };
@@ -68,14 +85,18 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
     std::error_code ec;
     const auto peer = socket.remote_endpoint(ec);
     remote = ec ? std::string("?") : endpoint_text(peer);
+    peer_address = ec ? std::string("?") : peer.address().to_string();
     proto.emplace(*srv.d, srv.o.allow_load, srv.o.max_line, srv.o.auth.get());
     proto->set_load_options(srv.o.load);
+    proto->set_idle_timeout(srv.o.idle_timeout);
   }
 
   impl& srv;
   tcp::socket socket;
   std::optional<dcm_connection> proto;  // reset on close: the session ends at once
   std::string remote;
+  std::string peer_address;
+  std::optional<asio::steady_timer> idle;
   std::array<char, 16 * 1024> buffer{};
   std::string line;
   bool discarding = false;  // inside a line that was too long
@@ -95,7 +116,27 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
     socket.set_option(tcp::no_delay(true), ec);  // replies are tiny: no Nagle stalls
     srv.log(fmt::format("session {} opened ({})", proto->session().id(), remote));
     queue(proto->greeting());
+    if (srv.o.idle_timeout.count() > 0) {
+      idle.emplace(socket.get_executor());
+      arm_idle();
+    }
     read();
+  }
+
+  // Restarted by every byte received; a silent session is told and closed.
+  void arm_idle() {
+    if (!idle || closed) return;
+    idle->expires_after(srv.o.idle_timeout);
+    idle->async_wait([self = shared_from_this()](std::error_code ec) {
+      if (ec || self->closed || self->finished) return;
+      if (self->busy) return self->arm_idle();  // waiting for its load's reply is not silence
+      self->srv.log(fmt::format("session {} timed out ({}): nothing for {} s",
+                                self->proto->session().id(), self->remote,
+                                self->srv.o.idle_timeout.count() / 1000.0));
+      self->queue(self->proto->timed_out(self->srv.o.idle_timeout));
+      self->finished = true;
+      self->write();
+    });
   }
 
   void read() {
@@ -110,6 +151,7 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
                                self->close();
                                return;
                              }
+                             self->arm_idle();
                              self->consume(self->buffer.data(), n);
                              self->read();
                            });
@@ -218,6 +260,7 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
     if (closed) return;
     closed = true;
     if (linger) linger->cancel();
+    if (idle) idle->cancel();
     std::error_code ec;
     socket.shutdown(tcp::socket::shutdown_both, ec);
     socket.close(ec);
@@ -234,19 +277,26 @@ void dcm_server::impl::accept() {
     if (ec == asio::error::operation_aborted || !acceptor.is_open()) return;
     if (ec) {
       // Out of descriptors, say: wait a little instead of spinning on the failure.
-      log(fmt::format("accept failed: {}", ec.message()));
+      log_refusal(fmt::format("accept failed: {}", ec.message()));
       retry.expires_after(std::chrono::milliseconds(100));
       retry.async_wait([this](std::error_code e) {
         if (!e && acceptor.is_open()) accept();
       });
       return;
     }
+    std::error_code peer_ec;
+    const auto peer = socket.remote_endpoint(peer_ec);
+    const std::string address = peer_ec ? std::string("?") : peer.address().to_string();
     if (open.size() >= o.max_sessions) {
-      reject(std::move(socket));
+      reject(std::move(socket), fmt::format("the server has {} sessions, its limit", open.size()));
+    } else if (o.max_sessions_per_peer != 0 && per_peer[address] >= o.max_sessions_per_peer) {
+      reject(std::move(socket), fmt::format("{} has {} sessions open here, the limit per address",
+                                            address, per_peer[address]));
     } else {
       try {
         auto c = std::make_shared<connection>(*this, std::move(socket));
         open.emplace(c.get(), c);
+        ++per_peer[c->peer_address];
         c->start();
       } catch (const std::exception& e) {
         log(fmt::format("could not open a session: {}", e.what()));
@@ -256,14 +306,13 @@ void dcm_server::impl::accept() {
   });
 }
 
-void dcm_server::impl::reject(tcp::socket socket) {
+void dcm_server::impl::reject(tcp::socket socket, const std::string& why) {
   auto s = std::make_shared<tcp::socket>(std::move(socket));
   auto text = std::make_shared<std::string>(
-      fmt::format(R"({{"type":"error","ok":false,"code":"server_full","message":"the server )"
-                  R"(has {} sessions, its limit"}})"
-                  "\n",
-                  open.size()));
-  log(fmt::format("refused a connection: {} sessions open", open.size()));
+      nlohmann::json{{"type", "error"}, {"ok", false}, {"code", "server_full"}, {"message", why}}
+          .dump() +
+      "\n");
+  log_refusal(fmt::format("refused a connection: {}", why));
   asio::async_write(*s, asio::buffer(*text), [s, text](std::error_code, std::size_t) {
     std::error_code ec;
     s->shutdown(tcp::socket::shutdown_both, ec);
@@ -277,6 +326,8 @@ void dcm_server::impl::closed(connection* c) {
   // Keep the connection alive until this call returns: the caller is one of its methods.
   std::shared_ptr<connection> keep = std::move(it->second);
   open.erase(it);
+  if (auto p = per_peer.find(keep->peer_address); p != per_peer.end() && --p->second == 0)
+    per_peer.erase(p);
   ++ended;
   if (o.stop_after_sessions != 0 && ended >= o.stop_after_sessions && !shutting_down) {
     log(fmt::format("{} sessions ended: stopping", ended));

@@ -95,6 +95,8 @@ std::string_view to_string(dcm_error e) {
       return "unauthorized";
     case dcm_error::forbidden:
       return "forbidden";
+    case dcm_error::timeout:
+      return "timeout";
   }
   return "?";
 }

@@ -2,6 +2,7 @@
 /// The DCM's wire protocol without the wire: one connection's JSON lines in, JSON lines out
 /// (docs/protocol.md). The TCP server frames lines and hands them here; tests can drive a
 /// connection directly.
+#include <chrono>
 #include <cstddef>
 #include <filesystem>
 #include <functional>
@@ -80,6 +81,10 @@ class dcm_connection {
   std::string finish(const dcm_load_result& result);
   /// Where loads come from (default: inline only).
   void set_load_options(dcm_load_options o) { load_ = std::move(o); }
+  /// The server's idle timeout, announced in the greeting (0: none).
+  void set_idle_timeout(std::chrono::milliseconds t) { idle_timeout_ = t; }
+  /// The error a session gets before the server closes it for its silence.
+  std::string timed_out(std::chrono::milliseconds after);
   /// The error reply for a line longer than the limit (counted as an error).
   std::string line_too_long(std::size_t limit);
   /// True once a "bye" has been answered: the server closes after sending the reply.
@@ -103,6 +108,7 @@ class dcm_connection {
   const dcm_auth* auth_;
   std::optional<dcm_principal> principal_;
   dcm_load_options load_;
+  std::chrono::milliseconds idle_timeout_{0};
   std::string full_greeting() const;
 };
 

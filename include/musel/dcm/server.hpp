@@ -14,6 +14,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 
 #include "musel/dcm/protocol.hpp"
 #include "musel/dcm/session.hpp"
@@ -28,6 +29,12 @@ struct dcm_server_options {
   std::uint16_t port = 0;
   /// Connections beyond this get a server_full error and are closed.
   std::size_t max_sessions = 256;
+  /// Connections from one address beyond this are refused the same way (0: no limit), so
+  /// that one host cannot take every session.
+  std::size_t max_sessions_per_peer = 64;
+  /// A session that sends nothing for this long gets a `timeout` error and is closed (0:
+  /// never). The greeting announces it; tcp_link pings when it is idle for a third of it.
+  std::chrono::milliseconds idle_timeout{60'000};
   /// The longest request line in bytes (before the newline); longer ones get line_too_long.
   std::size_t max_line = dcm_max_line;
   /// A connection whose unsent replies exceed this is not read until they drain, so a

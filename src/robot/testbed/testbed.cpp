@@ -291,7 +291,8 @@ evaluation fleet_engine::evaluate(const std::vector<engine_contender>& contender
   c.plant = costed_plant;
   c.decide = decide_mode::sample;
   dcm_server_options so;
-  so.load.folder = folder_->path();  // the operator names the files it writes there
+  so.load.folder = folder_->path();                // the operator names the files it writes there
+  so.idle_timeout = std::chrono::milliseconds(0);  // the operator's session waits between stages
   dcm_server server(std::move(c), std::move(so));
   server.start();
   tcp_link operator_link("127.0.0.1", server.port());
