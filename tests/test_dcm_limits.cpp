@@ -87,4 +87,19 @@ TEST(DcmLimits, APingIsAnsweredForAnyRole) {
             json::parse(R"({"type":"pong","ok":true,"id":7})"));
 }
 
+TEST(DcmLimits, StoppingTellsEverySessionAndEndsWithinTheGrace) {
+  dcm_server srv(robot_dcm(), {.shutdown_grace = 500ms});
+  srv.start();
+  tcp_link a("127.0.0.1", srv.port()), b("127.0.0.1", srv.port());
+  EXPECT_TRUE(a.reset(1).ok);
+  const auto t0 = std::chrono::steady_clock::now();
+  srv.stop();
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 500ms);  // both said goodbye at once
+  for (tcp_link* l : {&a, &b}) {
+    const json told = json::parse(l->read_line());
+    EXPECT_EQ(told["code"], "shutting_down");
+    EXPECT_THROW(l->reset(2), dcm_unavailable);
+  }
+}
+
 }  // namespace

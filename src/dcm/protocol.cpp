@@ -308,6 +308,16 @@ std::string dcm_connection::timed_out(std::chrono::milliseconds after) {
   return dump(reply);
 }
 
+std::string dcm_connection::shutting_down() {
+  session_.refuse(dcm_error::shutting_down, "");
+  ojson reply;
+  reply["type"] = "error";
+  reply["ok"] = false;
+  reply["code"] = to_string(dcm_error::shutting_down);
+  reply["message"] = "the DCM is stopping; reconnect to another or later";
+  return dump(reply);
+}
+
 std::string dcm_connection::line_too_long(std::size_t limit) {
   ojson reply;
   const dcm_outcome& o = session_.refuse(

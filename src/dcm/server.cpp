@@ -40,6 +40,7 @@ struct dcm_server::impl {
   asio::thread_pool loads{1};  // loads off the I/O thread; joined before io goes
   tcp::acceptor acceptor{io};
   asio::steady_timer retry{io};
+  asio::steady_timer grace{io};  // shutdown: the sessions' last replies, at most this long
   std::thread thread;
   std::uint16_t port = 0;
 
@@ -108,7 +109,8 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
   bool closed = false;
   bool refused = false;  // no valid token: close a little after the reply
   bool busy = false;     // this session's load runs on the worker
-  std::string backlog;   // what arrived after the load's line, handled once it is done
+  bool bye_after_load = false;
+  std::string backlog;  // what arrived after the load's line, handled once it is done
   std::optional<asio::steady_timer> linger;
 
   void start() {
@@ -215,6 +217,11 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
     srv.log(fmt::format("session {}: {}", proto->session().id(), r.log));
     busy = false;
     queue(proto->finish(r));
+    if (bye_after_load) {
+      backlog.clear();
+      goodbye();
+      return;
+    }
     std::string rest;
     rest.swap(backlog);
     consume(rest.data(), rest.size());
@@ -254,6 +261,19 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
                         self->write();
                         self->read();
                       });
+  }
+
+  // The server stops: the replies already due, then shutting_down, then the close (a session
+  // waiting for its load gets the load's reply first, if it comes within the grace).
+  void goodbye() {
+    if (closed || finished) return;
+    if (busy) {
+      bye_after_load = true;
+      return;
+    }
+    queue(proto->shutting_down());
+    finished = true;
+    write();
   }
 
   void close() {
@@ -329,6 +349,7 @@ void dcm_server::impl::closed(connection* c) {
   if (auto p = per_peer.find(keep->peer_address); p != per_peer.end() && --p->second == 0)
     per_peer.erase(p);
   ++ended;
+  if (shutting_down && open.empty()) grace.cancel();  // every session said goodbye in time
   if (o.stop_after_sessions != 0 && ended >= o.stop_after_sessions && !shutting_down) {
     log(fmt::format("{} sessions ended: stopping", ended));
     asio::post(io, [this] { shutdown(); });
@@ -337,13 +358,24 @@ void dcm_server::impl::closed(connection* c) {
 }
 
 void dcm_server::impl::shutdown() {
+  if (shutting_down) return;
   shutting_down = true;
   std::error_code ec;
   acceptor.close(ec);
   retry.cancel();
+  if (open.empty()) return;
   std::vector<std::shared_ptr<connection>> all;
   for (auto& [p, c] : open) all.push_back(c);
-  for (auto& c : all) c->close();
+  for (auto& c : all) c->goodbye();
+  grace.expires_after(o.shutdown_grace);
+  grace.async_wait([this](std::error_code e) {
+    if (e) return;
+    std::vector<std::shared_ptr<connection>> left;
+    for (auto& [p, c] : open) left.push_back(c);
+    if (!left.empty())
+      log(fmt::format("closing {} sessions that did not finish in time", left.size()));
+    for (auto& c : left) c->close();
+  });
 }
 
 dcm_server::dcm_server(dcm_server_config config, dcm_server_options options)

@@ -97,6 +97,8 @@ std::string_view to_string(dcm_error e) {
       return "forbidden";
     case dcm_error::timeout:
       return "timeout";
+    case dcm_error::shutting_down:
+      return "shutting_down";
   }
   return "?";
 }

@@ -85,6 +85,8 @@ class dcm_connection {
   void set_idle_timeout(std::chrono::milliseconds t) { idle_timeout_ = t; }
   /// The error a session gets before the server closes it for its silence.
   std::string timed_out(std::chrono::milliseconds after);
+  /// The error every session gets when the server stops.
+  std::string shutting_down();
   /// The error reply for a line longer than the limit (counted as an error).
   std::string line_too_long(std::size_t limit);
   /// True once a "bye" has been answered: the server closes after sending the reply.

@@ -50,6 +50,8 @@ struct dcm_server_options {
   /// Tokens and roles (docs/deployment.md); none: every session may do everything, and the
   /// server listens on a loopback address only (start() refuses another).
   std::shared_ptr<const dcm_auth> auth;
+  /// How long stop() waits for the sessions' last replies before it closes them anyway.
+  std::chrono::milliseconds shutdown_grace{1000};
   /// How long a connection refused for its token waits before it is closed.
   std::chrono::milliseconds unauthorized_delay{1000};
   /// Called on the server's thread for each session opened or closed, supervisor loaded and
@@ -74,8 +76,10 @@ class dcm_server {
   /// Address already in use", or a non-loopback address without `auth`) and std::logic_error
   /// when called twice.
   void start();
-  /// Closes the listener and every connection (their sessions end) and joins the thread.
-  /// Safe from any thread but the server's own (its log callback), and more than once.
+  /// Stops accepting, tells every session `shutting_down` (after the replies already due,
+  /// and a load in flight's if it ends within the grace), closes them within
+  /// `shutdown_grace` and joins the thread. Safe from any thread but the server's own (its
+  /// log callback), and more than once.
   void stop();
   /// Blocks until the server has stopped (by stop() or stop_after_sessions).
   void wait();

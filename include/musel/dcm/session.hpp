@@ -61,6 +61,7 @@ enum class dcm_error : unsigned char {
   unauthorized,      ///< no valid token in the first request (--auth); the connection closes
   forbidden,         ///< the session's role may not make this request (a robot's "load")
   timeout,           ///< the session sent nothing for the server's idle timeout; it closes
+  shutting_down,     ///< the server stops (SIGTERM): sent unasked before the close
 };
 /// The code as on the wire ("impossible_event", ...); "" for none.
 std::string_view to_string(dcm_error e);
