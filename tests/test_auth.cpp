@@ -116,6 +116,19 @@ TEST(AuthProtocol, NothingButAHelloWithATokenBeforeTheToken) {
     EXPECT_TRUE(c.closing());
     EXPECT_TRUE(c.refused());
   }
+  for (const char* junk : {"", "not json", "[1]", R"({"type":"hello","token":7})"}) {
+    // Found by fuzz_auth: a malformed first line answered with the session's state.
+    dcm_connection c(d, true, dcm_max_line, &a);
+    const json r = json::parse(c.handle(junk));
+    EXPECT_EQ(r["code"], "unauthorized") << junk;
+    EXPECT_FALSE(r.contains("state_name")) << junk;
+    EXPECT_TRUE(c.refused()) << junk;
+  }
+  {
+    dcm_connection c(d, true, dcm_max_line, &a);
+    EXPECT_FALSE(json::parse(c.line_too_long(10)).contains("state_name"));
+    EXPECT_TRUE(c.refused());
+  }
   {
     dcm_connection c(d, true, dcm_max_line, &a);
     const json r = json::parse(c.handle(R"({"type":"hello","token":"operator-token-abcdefghiJ"})"));

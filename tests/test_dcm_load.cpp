@@ -14,8 +14,10 @@
 #include <vector>
 
 #include "musel/dcm/client.hpp"
+#include "musel/dcm/journal.hpp"
 #include "musel/dcm/protocol.hpp"
 #include "musel/dcm/server.hpp"
+#include "musel/error.hpp"
 #include "musel/generate/generate.hpp"
 #include "musel/io/model_file.hpp"
 #include "musel/io/supervisor_file.hpp"
@@ -176,6 +178,36 @@ TEST(DcmLoad, OtherSessionsAreAnsweredWhileALoadRuns) {
   std::cout << "[ load ] " << ms.size() << " robot round-trip pairs during the load: p50 "
             << ms[ms.size() / 2] << " ms, p99 " << p99 << " ms, max " << ms.back() << " ms\n";
   srv.stop();
+}
+
+TEST(DcmLoad, WithAStateFolderTheSupervisorInForceSurvivesARestart) {
+  // The trial's last finding: a restart forgot the supervisor loaded while running.
+  const fs::path state = scratch_dir("state");
+  const automaton g = costed_robot_plant();
+  const std::string sstar = state_feedback_json(g, synthesize(g).policy);
+  const std::string s1 = read_file(robot_file("spec-s1.yaml"));
+  auto config = [&] {
+    dcm_server_config c = robot_dcm();
+    c.state_dir = state;
+    return c;
+  };
+  {
+    dcm d(config());
+    dcm_connection c(d);
+    c.handle(json{{"type", "load"}, {"inline", sstar}, {"name", "S*"}}.dump());
+    c.handle(json{{"type", "load"}, {"inline", s1}, {"name", "S1"}}.dump());
+    EXPECT_EQ(d.generation(), 3u);
+    // A second DCM on the same folder is refused while the first runs.
+    EXPECT_THROW(dcm other(config()), journal_error);
+  }
+  dcm d(config());
+  EXPECT_EQ(d.generation(), 3u);
+  EXPECT_EQ(d.supervisor_name(), "S1");
+  session_link link(d);
+  link.reset(1);
+  for (const char* e : {"start_mission", "battery_medium", "ignore_anomaly"})
+    ASSERT_TRUE(link.report(e).ok);
+  EXPECT_EQ(link.report("find_enemy").enabled, std::vector<std::string>{"avoid_enemy"});  // S1's
 }
 
 }  // namespace

@@ -76,13 +76,11 @@ void run_serve(const serve_args& a) {
   if (a.adapt) {
     adaptation_options ao = a.adaptation;
     ao.synthesis.rule = parse_synthesis_rule(a.rule);
-    if (a.state_dir) ao.state_dir = *a.state_dir;
     if (!quiet)
       ao.log = [](std::string_view line) { std::cerr << "musel serve: " << line << '\n'; };
     config.adapt = std::move(ao);
-  } else if (a.state_dir) {
-    throw usage_error("--state-dir keeps what --adapt learns: give --adapt too");
   }
+  if (a.state_dir) config.state_dir = *a.state_dir;
 
   dcm_server_options o;
   o.host = a.host;
@@ -217,7 +215,8 @@ void register_serve(CLI::App& app) {
       ->check(CLI::IsMember({"optimal", "paper"}))
       ->capture_default_str();
   cmd->add_option("--state-dir", a->state_dir,
-                  "--adapt: journal the missions and redesigns in DIR and replay them on start");
+                  "Keep the supervisors loaded (and, with --adapt, the missions and redesigns) "
+                  "in DIR/journal, and go on from them at the next start");
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_serve(*a); });
 }

@@ -16,6 +16,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "musel/automaton/automaton.hpp"
 #include "musel/error.hpp"
 
 namespace musel {
@@ -397,6 +398,21 @@ std::error_code journal::sync() {
 void journal::discard() {
   buffer_.clear();
   pending_ = 0;
+}
+
+nlohmann::json model_identity(const automaton& g, const std::string& model_name) {
+  nlohmann::json states = nlohmann::json::array(), events = nlohmann::json::array(),
+                 transitions = nlohmann::json::array();
+  for (state_id q = 0; q < g.num_states(); ++q) states.push_back(g.state_name(q));
+  for (event_id e : g.alphabet())
+    events.push_back(g.events().name(e) + (g.events().controllable(e) ? "" : " (uncontrollable)"));
+  for (state_id q = 0; q < g.num_states(); ++q)
+    for (const transition& t : g.out(q))
+      transitions.push_back(fmt::format("{} {} {}", g.state_name(q), g.events().name(t.event),
+                                        g.state_name(t.target)));
+  return nlohmann::json{{"format", "musel-journal"},   {"version", 1},
+                        {"model", model_name},         {"states", std::move(states)},
+                        {"events", std::move(events)}, {"transitions", std::move(transitions)}};
 }
 
 }  // namespace musel

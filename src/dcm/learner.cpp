@@ -51,21 +51,6 @@ std::string utc_now() {
       fmt::gmtime(std::chrono::system_clock::to_time_t(std::chrono::system_clock::now())));
 }
 
-// The model a journal belongs to: its states, events and transitions, by name.
-json identity_of(const automaton& g, const std::string& model_name) {
-  json states = json::array(), events = json::array(), transitions = json::array();
-  for (state_id q = 0; q < g.num_states(); ++q) states.push_back(g.state_name(q));
-  for (event_id e : g.alphabet())
-    events.push_back(g.events().name(e) + (g.events().controllable(e) ? "" : " (uncontrollable)"));
-  for (state_id q = 0; q < g.num_states(); ++q)
-    for (const transition& t : g.out(q))
-      transitions.push_back(fmt::format("{} {} {}", g.state_name(q), g.events().name(t.event),
-                                        g.state_name(t.target)));
-  return json{{"format", "musel-journal"},   {"version", 1},
-              {"model", model_name},         {"states", std::move(states)},
-              {"events", std::move(events)}, {"transitions", std::move(transitions)}};
-}
-
 json record_to_json(const redesign_record& r, const automaton& g) {
   json moved = json::array();
   for (const moved_state& m : r.moved)
@@ -140,7 +125,7 @@ dcm_learner::dcm_learner(dcm& d, adaptation_options options, std::optional<state
     journal_options jo;
     jo.sync = o_.sync_journal;
     journal_ = std::make_unique<journal>(
-        o_.state_dir, identity_of(plant_, d.model_name()),
+        o_.state_dir, model_identity(plant_, d.model_name()),
         [this](std::uint8_t type, std::span<const std::byte> payload) { replay(type, payload); },
         [this](std::string_view warning) { log(warning); }, jo);
     replaying_ = false;

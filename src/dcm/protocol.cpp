@@ -30,6 +30,9 @@ ojson nullable(const std::string& s) {
   return s.empty() ? ojson(nullptr) : ojson(s);
 }
 
+const std::string not_a_hello =
+    "this server needs a token: send {\"type\":\"hello\",\"token\":...} first";
+
 const std::vector<std::string> request_types{"hello", "reset", "event",      "decide", "ping",
                                              "stats", "load",  "adaptation", "bye"};
 
@@ -319,6 +322,7 @@ std::string dcm_connection::shutting_down() {
 }
 
 std::string dcm_connection::line_too_long(std::size_t limit) {
+  if (!principal_) return dump(refusal(not_a_hello));
   ojson reply;
   const dcm_outcome& o = session_.refuse(
       dcm_error::line_too_long,
@@ -596,23 +600,33 @@ std::variant<std::string, dcm_connection::deferred> dcm_connection::handle_or_de
     }
   } catch (const request_error& e) {
     reply = ojson();
-    if (e.code == dcm_error::unauthorized) {
-      // No state: nothing about the model before a valid token.
-      session_.refuse(e.code, e.message);
-      reply["type"] = "error";
-      reply["ok"] = false;
-      reply["code"] = to_string(e.code);
-      reply["message"] = e.message;
-    } else {
+    if (!principal_)
+      reply = refusal(e.code == dcm_error::unauthorized ? e.message : not_a_hello);
+    else
       state_reply(session_.refuse(e.code, e.message));
-    }
   } catch (const std::exception& e) {
     // Out of memory or a bug: answer and keep the connection rather than drop the robot.
     reply = ojson();
-    state_reply(session_.refuse(dcm_error::bad_field, e.what()));
+    if (!principal_)
+      reply = refusal(not_a_hello);
+    else
+      state_reply(session_.refuse(dcm_error::bad_field, e.what()));
   }
   if (has_id) reply["id"] = id;
   return dump(reply);
+}
+
+// --auth, before a valid hello: whatever went wrong, one unauthorized error without state
+// (nothing about the model before a token), and the connection ends.
+ojson dcm_connection::refusal(const std::string& message) {
+  closing_ = refused_ = true;
+  session_.refuse(dcm_error::unauthorized, message);
+  ojson reply;
+  reply["type"] = "error";
+  reply["ok"] = false;
+  reply["code"] = to_string(dcm_error::unauthorized);
+  reply["message"] = message;
+  return reply;
 }
 
 }  // namespace musel

@@ -5,10 +5,14 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cstring>
 #include <limits>
+#include <nlohmann/json.hpp>
 
 #include "learner.hpp"
+#include "musel/dcm/journal.hpp"
 #include "musel/error.hpp"
+#include "musel/io/model_file.hpp"
 #include "musel/io/supervisor_file.hpp"
 #include "musel/measure/measure.hpp"
 #include "musel/policy/policy.hpp"
@@ -16,6 +20,12 @@
 #include "util/timer.hpp"
 
 namespace musel {
+
+namespace {
+// The non-adaptive DCM's journal record: a loaded supervisor (meta JSON, then its text). Type
+// 4, after the learner's 1 to 3 (docs/adaptation.md, "The journal").
+constexpr std::uint8_t loaded_record = 4;
+}  // namespace
 
 namespace detail {
 
@@ -151,12 +161,37 @@ dcm::dcm(dcm_server_config config)
   auto first = compile(std::move(config.initial_supervisor), std::move(config.supervisor_name));
   std::const_pointer_cast<dcm_supervisor>(first)->generation = generation_ = 1;
   current_ = std::move(first);
-  if (config.adapt)
+  if (config.adapt) {
+    if (config.adapt->state_dir.empty()) config.adapt->state_dir = config.state_dir;
     learner_ =
         std::make_unique<detail::dcm_learner>(*this, std::move(*config.adapt), std::move(policy));
+  } else if (!config.state_dir.empty()) {
+    journal_ =
+        std::make_unique<journal>(config.state_dir, model_identity(plant_, model_name_),
+                                  [this](std::uint8_t type, std::span<const std::byte> payload) {
+                                    if (type == loaded_record) replay_load(payload);
+                                  });
+  }
 }
 
 dcm::~dcm() = default;
+
+void dcm::replay_load(std::span<const std::byte> payload) {
+  std::uint32_t size = 0;
+  if (payload.size() < 4) throw model_error("journal: a load record is truncated");
+  std::memcpy(&size, payload.data(), 4);
+  if (4 + std::size_t{size} > payload.size())
+    throw model_error("journal: a load record is truncated");
+  const auto meta = nlohmann::json::parse(
+      std::string_view(reinterpret_cast<const char*>(payload.data()) + 4, size), nullptr, false);
+  if (!meta.is_object() || !meta.contains("generation") || !meta.contains("name"))
+    throw model_error("journal: a load record has no generation and name");
+  const std::string text(reinterpret_cast<const char*>(payload.data()) + 4 + size,
+                         payload.size() - 4 - size);
+  supervisor s = parse_supervisor(plant_, text, "the journal's supervisor");
+  publish(compile(std::move(s), meta["name"].get<std::string>()),
+          meta["generation"].get<std::uint64_t>());
+}
 
 adaptation_status dcm::adaptation() const {
   if (!learner_) throw model_error("this DCM does not adapt (start it with --adapt)");
@@ -251,7 +286,32 @@ std::uint64_t dcm::set_supervisor(std::optional<supervisor> s, std::string name)
   if (learner_)
     throw model_error(
         "this DCM adapts (--adapt) and designs its own supervisors; restart it to change them");
-  return publish(compile(std::move(s), std::move(name)));
+  std::string text;
+  if (journal_) {
+    if (!s)
+      text = state_feedback_json(plant_, permissive(plant_));
+    else if (const auto* f = std::get_if<state_feedback>(&*s))
+      text = state_feedback_json(plant_, *f);
+    else
+      text = to_yaml(std::get<automaton>(*s));
+  }
+  auto compiled = compile(std::move(s), name);
+  // One load at a time past this point: the journal's order is the generations' order.
+  std::lock_guard serial(load_mutex_);
+  if (journal_) {
+    const std::string meta =
+        nlohmann::json{{"name", name}, {"generation", generation() + 1}}.dump();
+    std::vector<std::byte> payload(4 + meta.size() + text.size());
+    const auto size = static_cast<std::uint32_t>(meta.size());
+    std::memcpy(payload.data(), &size, 4);
+    std::memcpy(payload.data() + 4, meta.data(), meta.size());
+    std::memcpy(payload.data() + 4 + meta.size(), text.data(), text.size());
+    journal_->append(loaded_record, payload);
+    if (const std::error_code ec = journal_->sync())
+      throw model_error(fmt::format("it could not be kept in {} ({}), so it was not loaded",
+                                    journal_->file().string(), ec.message()));
+  }
+  return publish(std::move(compiled));
 }
 
 std::uint64_t dcm::load_supervisor(const std::filesystem::path& file) {

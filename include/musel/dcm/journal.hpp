@@ -17,11 +17,19 @@
 #include <functional>
 #include <nlohmann/json_fwd.hpp>
 #include <span>
+#include <string>
 #include <string_view>
 #include <system_error>
 #include <vector>
 
 namespace musel {
+
+class automaton;
+
+/// The identity a DCM's journal is checked against: the model's name, its states, events
+/// (uncontrollable ones marked) and transitions, by name, so that a journal of another model
+/// is refused naming the first difference.
+nlohmann::json model_identity(const automaton& plant, const std::string& model_name);
 
 /// Called for each valid record on replay, in order: its type (1..255) and payload. The
 /// payload's bytes are valid only during the call.

@@ -112,6 +112,7 @@ class dcm_connection {
   dcm_load_options load_;
   std::chrono::milliseconds idle_timeout_{0};
   std::string full_greeting() const;
+  nlohmann::ordered_json refusal(const std::string& message);
 };
 
 }  // namespace musel

@@ -85,6 +85,10 @@ struct dcm_server_config {
   /// Learn the costs from the sessions and redesign on drift (docs/adaptation.md). Needs
   /// costs, and a state-feedback supervisor or none.
   std::optional<adaptation_options> adapt;
+  /// Keep what the DCM must not forget in DIR/journal (locked by DIR/lock): every supervisor
+  /// loaded, which is in force again after a restart with its generation; adapting, also the
+  /// missions and redesigns (when adapt's own state_dir is empty, it is this one).
+  std::filesystem::path state_dir;
 };
 
 /// Counts of one session, or summed over every session of a DCM.
@@ -121,6 +125,7 @@ namespace detail {
 struct dcm_supervisor;  // a supervisor compiled against the plant (src/dcm/session.cpp)
 class dcm_learner;      // the adaptation (src/dcm/learner.hpp)
 }  // namespace detail
+class journal;  // namespace detail
 
 /// The DCM: an immutable plant and decision rule, and the current supervisor, which
 /// load_supervisor can replace while sessions run (plug and play). Sessions take the current
@@ -157,7 +162,8 @@ class dcm {
   /// (model_error): it designs its own supervisors.
   std::uint64_t load_supervisor(const std::filesystem::path& file);
   /// Makes `s` (none: the open plant) the current supervisor; returns its generation.
-  /// Throws model_error when it does not fit the plant; the current one then stays.
+  /// Throws model_error when it does not fit the plant, or (with state_dir) when it cannot be
+  /// journaled; the current one then stays.
   std::uint64_t set_supervisor(std::optional<supervisor> s, std::string name);
   /// The current supervisor's name ("" for the open plant) and generation (1 for the
   /// configured one, +1 per successful load).
@@ -197,6 +203,7 @@ class dcm {
   std::chrono::steady_clock::time_point started_;
 
   mutable std::mutex mutex_;  // guards current_ and generation_
+  std::mutex load_mutex_;     // serialises journaled loads
   std::shared_ptr<const detail::dcm_supervisor> current_;
   std::uint64_t generation_ = 0;
 
@@ -207,7 +214,9 @@ class dcm {
   std::atomic<std::uint64_t> errors_{0};
   std::atomic<std::uint64_t> resets_{0};
   std::unique_ptr<std::atomic<std::uint64_t>[]> decided_;  // per event of the table
-  std::unique_ptr<detail::dcm_learner> learner_;           // last: stopped before the rest goes
+  std::unique_ptr<journal> journal_;              // not adapting: the loads, with state_dir
+  std::unique_ptr<detail::dcm_learner> learner_;  // last: stopped before the rest goes
+  void replay_load(std::span<const std::byte> payload);
 };
 
 /// What a request did: an error code (none on success) with its message, the reported

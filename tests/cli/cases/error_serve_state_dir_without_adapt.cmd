@@ -1,1 +1,0 @@
-serve --model examples/robot/plant.yaml --decide uniform --state-dir build/never-made
