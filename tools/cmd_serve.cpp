@@ -3,7 +3,11 @@
 #include <pthread.h>
 #include <signal.h>
 
+#include <fmt/chrono.h>
+
+#include <chrono>
 #include <ctime>
+#include <functional>
 #include <iostream>
 
 #include "commands.hpp"
@@ -17,6 +21,27 @@
 namespace musel::cli {
 
 namespace {
+// The server's log on stderr: "musel serve: ..." lines, or one JSON object a line.
+std::function<void(std::string_view)> server_log(const std::string& format) {
+  if (format == "json")
+    return [](std::string_view line) {
+      const auto now = std::chrono::system_clock::now();
+      const auto ms =
+          std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()) % 1000;
+      std::cerr << nlohmann::ordered_json{{"time",
+                                           fmt::format(
+                                               "{:%Y-%m-%dT%H:%M:%S}.{:03}Z",
+                                               fmt::gmtime(
+                                                   std::chrono::system_clock::to_time_t(now)),
+                                               ms.count())},
+                                          {"source", "musel serve"},
+                                          {"message", line}}
+                       .dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace)
+                << '\n';
+    };
+  return [](std::string_view line) { std::cerr << "musel serve: " << line << '\n'; };
+}
+
 struct serve_args {
   std::filesystem::path model;
   std::optional<std::filesystem::path> costs;
@@ -32,6 +57,8 @@ struct serve_args {
   bool no_load = false;
   // --adapt and its parameters (docs/adaptation.md).
   bool adapt = false;
+  bool check = false;
+  std::string log_format = "text";
   adaptation_options adaptation;
   std::string rule = "optimal";
   std::optional<std::filesystem::path> state_dir;
@@ -76,8 +103,7 @@ void run_serve(const serve_args& a) {
   if (a.adapt) {
     adaptation_options ao = a.adaptation;
     ao.synthesis.rule = parse_synthesis_rule(a.rule);
-    if (!quiet)
-      ao.log = [](std::string_view line) { std::cerr << "musel serve: " << line << '\n'; };
+    if (!quiet) ao.log = server_log(a.log_format);
     config.adapt = std::move(ao);
   }
   if (a.state_dir) config.state_dir = *a.state_dir;
@@ -101,10 +127,26 @@ void run_serve(const serve_args& a) {
     o.auth = std::make_shared<const dcm_auth>(dcm_auth::read(*a.auth, &warnings));
     for (const std::string& w : warnings) warn(a.common, w);
   }
-  if (!a.common.quiet)
-    o.log = [](std::string_view line) { std::cerr << "musel serve: " << line << '\n'; };
+  if (!a.common.quiet) o.log = server_log(a.log_format);
 
   std::string supervisor_name = config.supervisor_name;
+  if (a.check) {
+    // Everything start() would do but bind and journal: the model, costs, supervisor,
+    // adaptation options, auth file and address were read and checked above or here.
+    dcm_server::check(o);
+    config.state_dir.clear();
+    dcm checked(std::move(config));
+    std::cout << fmt::format(
+                     "musel serve --check: the configuration is valid (model {}, {} states, "
+                     "supervisor {}, decide {}{}{}); it would listen on {}:{}",
+                     checked.model_name(), checked.plant().num_states(),
+                     supervisor_name.empty() ? "none" : supervisor_name,
+                     to_string(checked.decide()), checked.adaptive() ? ", adapting" : "",
+                     o.auth ? fmt::format(", {} tokens", o.auth->size()) : std::string(), o.host,
+                     o.port)
+              << std::endl;
+    return;
+  }
   dcm_server server(std::move(config), std::move(o));
   server.start();
   const std::string name = supervisor_name.empty() ? "none" : supervisor_name;
@@ -189,6 +231,13 @@ void register_serve(CLI::App& app) {
   cmd->add_option("--auth", a->auth,
                   "Tokens and roles (docs/deployment.md): sessions must present one; needed to "
                   "listen on anything but loopback");
+  cmd->add_flag("--check", a->check,
+                "Check the configuration (model, costs, supervisor, auth file, folders, "
+                "address) and exit: 0 when it would start");
+  cmd->add_option("--log-format", a->log_format,
+                  "Log lines on stderr: text, or json (one object per line: time, message)")
+      ->check(CLI::IsMember({"text", "json"}))
+      ->capture_default_str();
   cmd->add_flag("--adapt", a->adapt,
                 "Learn the event costs from the robots' missions and redesign the supervisor "
                 "when they drift (docs/adaptation.md)");

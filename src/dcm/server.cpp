@@ -390,35 +390,56 @@ dcm_server::~dcm_server() {
   stop();
 }
 
+namespace {
+std::string listen_text(const dcm_server_options& o) {
+  return o.host.find(':') != std::string::npos ? fmt::format("[{}]:{}", o.host, o.port)
+                                               : fmt::format("{}:{}", o.host, o.port);
+}
+
+// The address to bind, resolved, and refused beyond loopback without tokens.
+tcp::endpoint listen_endpoint(const dcm_server_options& o, asio::io_context& io) {
+  const std::string where = listen_text(o);
+  std::error_code ec;
+  tcp::endpoint endpoint;
+  const asio::ip::address address = asio::ip::make_address(o.host, ec);
+  if (!ec) {
+    endpoint = tcp::endpoint(address, o.port);
+  } else {
+    tcp::resolver resolver(io);
+    auto results = resolver.resolve(o.host, std::to_string(o.port),
+                                    tcp::resolver::passive | tcp::resolver::numeric_service, ec);
+    if (ec || results.empty())
+      throw std::runtime_error(fmt::format("cannot listen on {}: cannot resolve '{}': {}", where,
+                                           o.host, ec ? ec.message() : "no address"));
+    endpoint = results.begin()->endpoint();
+  }
+  if (!o.auth && !endpoint.address().is_loopback())
+    throw std::runtime_error(fmt::format(
+        "refusing to listen on {} without --auth: anyone who can reach it could drive the "
+        "robots and change their supervisor; give --auth FILE (docs/deployment.md) or listen "
+        "on 127.0.0.1",
+        where));
+  return endpoint;
+}
+}  // namespace
+
+void dcm_server::check(const dcm_server_options& options) {
+  asio::io_context io;
+  listen_endpoint(options, io);
+  if (!options.load.folder.empty() && !std::filesystem::is_directory(options.load.folder))
+    throw std::runtime_error(
+        fmt::format("--supervisors {}: not a folder", options.load.folder.string()));
+}
+
 void dcm_server::start() {
   impl& s = *impl_;
   {
     std::lock_guard lock(s.m);
     if (s.started) throw std::logic_error("dcm_server::start called twice");
   }
-  const std::string where = s.o.host.find(':') != std::string::npos
-                                ? fmt::format("[{}]:{}", s.o.host, s.o.port)
-                                : fmt::format("{}:{}", s.o.host, s.o.port);
+  const std::string where = listen_text(s.o);
+  const tcp::endpoint endpoint = listen_endpoint(s.o, s.io);
   std::error_code ec;
-  tcp::endpoint endpoint;
-  const asio::ip::address address = asio::ip::make_address(s.o.host, ec);
-  if (!ec) {
-    endpoint = tcp::endpoint(address, s.o.port);
-  } else {
-    tcp::resolver resolver(s.io);
-    auto results = resolver.resolve(s.o.host, std::to_string(s.o.port),
-                                    tcp::resolver::passive | tcp::resolver::numeric_service, ec);
-    if (ec || results.empty())
-      throw std::runtime_error(fmt::format("cannot listen on {}: cannot resolve '{}': {}", where,
-                                           s.o.host, ec ? ec.message() : "no address"));
-    endpoint = results.begin()->endpoint();
-  }
-  if (!s.o.auth && !endpoint.address().is_loopback())
-    throw std::runtime_error(fmt::format(
-        "refusing to listen on {} without --auth: anyone who can reach it could drive the "
-        "robots and change their supervisor; give --auth FILE (docs/deployment.md) or listen "
-        "on 127.0.0.1",
-        where));
   auto fail = [&](std::error_code e) {
     std::error_code ignored;
     s.acceptor.close(ignored);

@@ -76,6 +76,9 @@ class dcm_server {
   /// Address already in use", or a non-loopback address without `auth`) and std::logic_error
   /// when called twice.
   void start();
+  /// Checks `options` as start() would, without binding: the address resolves and is
+  /// loopback or has `auth`, the supervisors folder exists. Throws std::runtime_error.
+  static void check(const dcm_server_options& options);
   /// Stops accepting, tells every session `shutting_down` (after the replies already due,
   /// and a load in flight's if it ends within the grace), closes them within
   /// `shutdown_grace` and joins the thread. Safe from any thread but the server's own (its

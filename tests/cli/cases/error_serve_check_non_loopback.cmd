@@ -1,0 +1,1 @@
+serve --model examples/robot/plant.yaml --decide uniform --host 0.0.0.0 --check
