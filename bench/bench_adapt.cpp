@@ -50,15 +50,26 @@ dcm_server_config robot_config(int mode) {
 }
 
 const char* mode_label(int mode) {
-  return mode == 0 ? "fixed" : mode == 1 ? "adaptive" : "adaptive, journal fsync per mission";
+  return mode == 0   ? "fixed"
+         : mode == 1 ? "adaptive"
+         : mode == 2 ? "adaptive, journal fsync per mission"
+                     : "fixed, --auth (a token in the hello)";
 }
 
 // Missions of 30 requests: reset, start_mission, then find_enemy / avoid_enemy 14 times.
 void BM_round_trip_tcp(benchmark::State& state) {
   const int mode = static_cast<int>(state.range(0));
-  dcm_server server(robot_config(mode));
+  dcm_server_options so;
+  tcp_link_options lo;
+  if (mode == 3) {
+    so.auth = std::make_shared<const dcm_auth>(dcm_auth::parse(
+        "musel-auth: 1\ntokens:\n  - {name: r, role: robot, token: bench-token-0123456789}\n",
+        "bench"));
+    lo.token = "bench-token-0123456789";
+  }
+  dcm_server server(robot_config(mode == 3 ? 0 : mode), so);
   server.start();
-  tcp_link link("127.0.0.1", server.port());
+  tcp_link link("127.0.0.1", server.port(), lo);
   std::uint64_t seed = 0;
   for (auto _ : state) {
     benchmark::DoNotOptimize(link.reset(++seed));
@@ -78,6 +89,7 @@ BENCHMARK(BM_round_trip_tcp)
     ->Arg(0)
     ->Arg(1)
     ->Arg(2)
+    ->Arg(3)
     ->ArgName("mode")
     ->UseRealTime()
     ->Unit(benchmark::kMicrosecond);
