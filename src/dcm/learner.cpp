@@ -19,6 +19,34 @@
 #include "musel/synth/synthesize.hpp"
 #include "util/timer.hpp"
 
+namespace musel {
+
+nlohmann::ordered_json redesign_to_json(const redesign_record& r, const automaton& g) {
+  using ojson = nlohmann::ordered_json;
+  ojson moved = ojson::array();
+  for (const moved_state& m : r.moved)
+    moved.push_back({{"state", m.state},
+                     {"name", g.state_name(m.state)},
+                     {"visits", m.visits},
+                     {"statistic", m.statistic},
+                     {"threshold", m.threshold}});
+  ojson j;
+  j["mission"] = r.mission;
+  j["time"] = r.time;
+  j["ok"] = r.ok;
+  j["generation"] = r.ok ? ojson(r.generation) : ojson(nullptr);
+  j["error"] = r.error.empty() ? ojson(nullptr) : ojson(r.error);
+  j["moved"] = std::move(moved);
+  j["mu_initial_designed"] = r.mu_initial_designed;
+  j["mu_initial_before"] = r.mu_initial_before;
+  j["mu_initial_after"] = r.mu_initial_after;
+  j["evaluations"] = r.evaluations;
+  j["seconds"] = r.seconds;
+  return j;
+}
+
+}  // namespace musel
+
 namespace musel::detail {
 
 namespace {
@@ -51,34 +79,13 @@ std::string utc_now() {
       fmt::gmtime(std::chrono::system_clock::to_time_t(std::chrono::system_clock::now())));
 }
 
-json record_to_json(const redesign_record& r, const automaton& g) {
-  json moved = json::array();
-  for (const moved_state& m : r.moved)
-    moved.push_back({{"state", m.state},
-                     {"name", g.state_name(m.state)},
-                     {"visits", m.visits},
-                     {"statistic", m.statistic},
-                     {"threshold", m.threshold}});
-  return json{{"generation", r.generation},
-              {"mission", r.mission},
-              {"time", r.time},
-              {"ok", r.ok},
-              {"error", r.error},
-              {"moved", std::move(moved)},
-              {"mu_initial_designed", r.mu_initial_designed},
-              {"mu_initial_before", r.mu_initial_before},
-              {"mu_initial_after", r.mu_initial_after},
-              {"evaluations", r.evaluations},
-              {"seconds", r.seconds}};
-}
-
 redesign_record record_from_json(const json& j) {
   redesign_record r;
-  r.generation = j.at("generation").get<std::uint64_t>();
+  r.generation = j.at("generation").is_null() ? 0 : j.at("generation").get<std::uint64_t>();
   r.mission = j.at("mission").get<std::uint64_t>();
   r.time = j.at("time").get<std::string>();
   r.ok = j.at("ok").get<bool>();
-  r.error = j.at("error").get<std::string>();
+  r.error = j.at("error").is_null() ? std::string() : j.at("error").get<std::string>();
   for (const json& m : j.at("moved"))
     r.moved.push_back({m.at("state").get<state_id>(), m.at("visits").get<std::size_t>(),
                        m.at("statistic").get<double>(), m.at("threshold").get<double>()});
@@ -334,7 +341,7 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
 void dcm_learner::journal_redesign(const redesign_record& r, const state_feedback* policy,
                                    std::span<const double> costs) {
   if (!journal_) return;
-  const std::string meta = record_to_json(r, plant_).dump();
+  const std::string meta = redesign_to_json(r, plant_).dump();
   buffer_.clear();
   put<std::uint32_t>(buffer_, static_cast<std::uint32_t>(meta.size()));
   const auto* p = reinterpret_cast<const std::byte*>(meta.data());

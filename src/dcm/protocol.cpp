@@ -111,29 +111,6 @@ std::string without_prefix(std::string what) {
   return what;
 }
 
-ojson redesign_json(const redesign_record& r, const automaton& g) {
-  ojson moved = ojson::array();
-  for (const moved_state& m : r.moved)
-    moved.push_back({{"state", m.state},
-                     {"name", g.state_name(m.state)},
-                     {"visits", m.visits},
-                     {"statistic", m.statistic},
-                     {"threshold", m.threshold}});
-  ojson j;
-  j["mission"] = r.mission;
-  j["time"] = r.time;
-  j["ok"] = r.ok;
-  j["generation"] = r.ok ? ojson(r.generation) : ojson(nullptr);
-  j["error"] = nullable(r.error);
-  j["moved"] = std::move(moved);
-  j["mu_initial_designed"] = r.mu_initial_designed;
-  j["mu_initial_before"] = r.mu_initial_before;
-  j["mu_initial_after"] = r.mu_initial_after;
-  j["evaluations"] = r.evaluations;
-  j["seconds"] = r.seconds;
-  return j;
-}
-
 }  // namespace
 
 ojson adaptation_to_json(const adaptation_status& s, const dcm& d, bool per_state) {
@@ -167,7 +144,7 @@ ojson adaptation_to_json(const adaptation_status& s, const dcm& d, bool per_stat
                     {"replayed_missions", s.replayed_missions}};
   j["visits"] = s.visits;
   ojson redesigns = ojson::array();
-  for (const redesign_record& r : s.redesigns) redesigns.push_back(redesign_json(r, g));
+  for (const redesign_record& r : s.redesigns) redesigns.push_back(redesign_to_json(r, g));
   j["redesigns"] = std::move(redesigns);
   if (!per_state) return j;
   ojson states = ojson::array();

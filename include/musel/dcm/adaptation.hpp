@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -101,6 +102,9 @@ struct adaptation_status {
   std::uint64_t journal_bytes = 0;
   std::uint64_t replayed_missions = 0;
 };
+
+/// A redesign as the `adaptation` reply and the journal carry it (docs/protocol.md).
+nlohmann::ordered_json redesign_to_json(const redesign_record& r, const automaton& plant);
 
 /// The plant-state outcome a session records: transition t, or t = plant.num_transitions() + q
 /// for an event the model does not allow at q (counted into θ(q)).
