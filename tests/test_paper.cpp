@@ -249,11 +249,10 @@ TEST(Paper, TheEnkiEngineAddsTheExperimentOnPhysicsAndReproduces) {
   ASSERT_TRUE(a.enki);
   ASSERT_TRUE(b.enki);
   ASSERT_EQ(a.enki->supervisors.size(), 5u);
-  for (const char* f :
-       {"enki-table3.csv", "enki-cumulative.csv", "enki-adaptation.csv", "enki-costs.csv",
-        "enki-identification.csv",
-        "enki-traces.txt", "enki-supervisors/s1.yaml", "enki-supervisors/s2.yaml",
-        "enki-supervisors/s-star.json", "enki-supervisors/optimal.json"}) {
+  for (const char* f : {"enki-table3.csv", "enki-cumulative.csv", "enki-adaptation.csv",
+                        "enki-costs.csv", "enki-identification.csv", "enki-traces.txt",
+                        "enki-supervisors/s1.yaml", "enki-supervisors/s2.yaml",
+                        "enki-supervisors/s-star.json", "enki-supervisors/optimal.json"}) {
     ASSERT_TRUE(fs::exists(dir_a / f)) << f;
     EXPECT_EQ(read_file(dir_a / f), read_file(dir_b / f)) << f;
     EXPECT_NE(std::find(a.files.begin(), a.files.end(), f), a.files.end()) << f;

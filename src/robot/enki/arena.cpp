@@ -96,19 +96,9 @@ arena_scenario changed(const arena_scenario& s) {
   arena_scenario out = s;
   out.change.reset();
   if (!s.change) return out;
-  const scenario_change& c = *s.change;
-  check(c.after_mission >= 1,
-        "change.after_mission must be >= 1 (mission 0 is the first; a change from the start is "
-        "just another arena)");
-  for (std::size_t i = 0; i < c.scale.size(); ++i) {
-    const auto& [name, factor] = c.scale[i];
+  check_change(*s.change, scalable_arena_fields(), "arena", "a field a change may scale");
+  for (const auto& [name, factor] : s.change->scale) {
     const scalable_arena_field* f = find_arena_field(name);
-    check(f != nullptr, fmt::format("change.scale: '{}' is not a field a change may scale{}", name,
-                                    did_you_mean(name, scalable_arena_fields())));
-    check(std::isfinite(factor) && factor > 0.0,
-          fmt::format("change.scale.{} must be a finite factor > 0, got {}", name, factor));
-    for (std::size_t j = 0; j < i; ++j)
-      check(c.scale[j].first != name, fmt::format("change.scale names '{}' twice", name));
     double& x = f->get(out);
     const double before = x;
     x *= factor;

@@ -95,23 +95,6 @@ const scalable_field* find_scalable(const std::string& name) {
   return nullptr;
 }
 
-// Checks the change itself; changed() checks what it makes of the scenario.
-void check_change(const scenario_change& c) {
-  check(c.after_mission >= 1,
-        "change.after_mission must be >= 1 (mission 0 is the first; a change from the start is "
-        "just another scenario)");
-  for (std::size_t i = 0; i < c.scale.size(); ++i) {
-    const auto& [name, factor] = c.scale[i];
-    check(find_scalable(name) != nullptr,
-          fmt::format("change.scale: '{}' is not a rate or probability of the scenario{}", name,
-                      did_you_mean(name, scalable_scenario_fields())));
-    check(std::isfinite(factor) && factor > 0.0,
-          fmt::format("change.scale.{} must be a finite factor > 0, got {}", name, factor));
-    for (std::size_t j = 0; j < i; ++j)
-      check(c.scale[j].first != name, fmt::format("change.scale names '{}' twice", name));
-  }
-}
-
 void validate_fields(const scenario& s);
 
 }  // namespace
@@ -125,11 +108,30 @@ const std::vector<std::string>& scalable_scenario_fields() {
   return names;
 }
 
+void check_change(const scenario_change& c, const std::vector<std::string>& fields,
+                  const std::string& document, const std::string& fields_are) {
+  check(c.after_mission >= 1,
+        fmt::format("change.after_mission must be >= 1 (mission 0 is the first; a change from "
+                    "the start is just another {})",
+                    document));
+  for (std::size_t i = 0; i < c.scale.size(); ++i) {
+    const auto& [name, factor] = c.scale[i];
+    check(std::find(fields.begin(), fields.end(), name) != fields.end(),
+          fmt::format("change.scale: '{}' is not {}{}", name, fields_are,
+                      did_you_mean(name, fields)));
+    check(std::isfinite(factor) && factor > 0.0,
+          fmt::format("change.scale.{} must be a finite factor > 0, got {}", name, factor));
+    for (std::size_t j = 0; j < i; ++j)
+      check(c.scale[j].first != name, fmt::format("change.scale names '{}' twice", name));
+  }
+}
+
 scenario changed(const scenario& s) {
   scenario out = s;
   out.change.reset();
   if (!s.change) return out;
-  check_change(*s.change);
+  check_change(*s.change, scalable_scenario_fields(), "scenario",
+               "a rate or probability of the scenario");
   for (const auto& [name, factor] : s.change->scale) {
     const scalable_field* f = find_scalable(name);
     double& x = f->get(out);

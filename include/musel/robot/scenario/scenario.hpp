@@ -59,6 +59,14 @@ struct scenario_change {
   std::vector<std::pair<std::string, double>> scale;
 };
 
+/// Checks a change's own form, for a scenario or an arena alike: after_mission ≥ 1, every
+/// name one of `fields` (with a did-you-mean hint), finite factors > 0, no name twice.
+/// `document` ("scenario", "arena") and `fields_are` ("a rate or probability of the
+/// scenario") word the messages. Throws model_error. What the factors make of the fields is
+/// for changed() to check.
+void check_change(const scenario_change& c, const std::vector<std::string>& fields,
+                  const std::string& document, const std::string& fields_are);
+
 /// A scenario. Times are in the scenario's time unit (minutes in the shipped one); the battery
 /// level is a fraction of a full charge, 1 at the start of every mission.
 struct scenario {
