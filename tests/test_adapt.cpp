@@ -206,6 +206,130 @@ TEST(Adaptation, AStationaryWorldStaysWithinTheFalseRedesignBudget) {
             << " false redesigns, budget " << budget << '\n';
 }
 
+// The gamble with a road home that the model cannot tell apart: every branch comes back
+// through `road` (smooth → home, bumpy → dent (−0.2) → home), and in the world the road is
+// smooth 8 times in 10 after risky but 2 in 10 after safe. `road` is not Markov: what it
+// shows depends on the supervisor. The model says smooth 0.45, bumpy 0.45.
+automaton gamble_road(double win_cost) {
+  auto events = std::make_shared<event_table>();
+  const event_id risky_e = events->add("go_risky", true), safe_e = events->add("go_safe", true);
+  const event_id win = events->add("win", false), lose = events->add("lose", false);
+  const event_id calm = events->add("calm", false), back = events->add("back", false);
+  const event_id smooth = events->add("smooth", false), bumpy = events->add("bumpy", false);
+  automaton_builder b(events, "gamble-road");
+  const state_id home = b.add_state("home"), risky = b.add_state("risky"),
+                 safe = b.add_state("safe"), good = b.add_state("good", 1.0),
+                 bad = b.add_state("bad", -1.0), fine = b.add_state("fine", 0.3),
+                 road = b.add_state("road"), dent = b.add_state("dent", -0.2);
+  b.set_initial(home);
+  b.add_transition(home, risky_e, risky, 0.45);
+  b.add_transition(home, safe_e, safe, 0.45);
+  b.add_transition(risky, win, good, win_cost);
+  b.add_transition(risky, lose, bad, 0.9 - win_cost);
+  b.add_transition(safe, calm, fine, 0.9);
+  for (state_id q : {good, bad, fine}) b.add_transition(q, back, road, 0.9);
+  b.add_transition(road, smooth, home, 0.45);
+  b.add_transition(road, bumpy, dent, 0.45);
+  b.add_transition(dent, back, home, 0.9);
+  return std::move(b).build();
+}
+
+// One mission of the road world: P(win) = p_win, P(smooth) = smooth_after_risky or
+// smooth_after_safe by the branch taken.
+void road_mission(dcm_link& link, std::uint64_t seed, double p_win, double smooth_after_risky,
+                  double smooth_after_safe, std::mt19937_64& world) {
+  dcm_reply r = link.reset(seed);
+  ASSERT_TRUE(r.decision.has_value());
+  r = link.report(*r.decision);
+  ASSERT_TRUE(r.ok) << r.message;
+  const bool risky = r.state_name == "risky";
+  if (risky)
+    r = link.report(std::bernoulli_distribution(p_win)(world) ? "win" : "lose");
+  else
+    r = link.report("calm");
+  ASSERT_TRUE(r.ok) << r.message;
+  r = link.report("back");
+  ASSERT_EQ(r.state_name, "road");
+  const double p = risky ? smooth_after_risky : smooth_after_safe;
+  if (std::bernoulli_distribution(p)(world)) {
+    r = link.report("smooth");
+  } else {
+    r = link.report("bumpy");
+    ASSERT_TRUE(r.ok) << r.message;
+    r = link.report("back");
+  }
+  ASSERT_TRUE(r.ok) << r.message;
+}
+
+dcm_server_config road_config() {
+  dcm_server_config c;
+  c.plant = gamble_road(0.72);
+  c.initial_supervisor = optimum(c.plant);
+  c.supervisor_name = "S*";
+  c.adapt = gamble_options();
+  return c;
+}
+
+std::size_t transition_of(const automaton& g, const std::string& state, const std::string& event) {
+  return g.find_transition(*g.find_state(state), *g.events().find(event));
+}
+
+TEST(Adaptation, AStateThatIsNotMarkovIsLearnedOnceAndThenOnlyAChangeOfTheWorldRedesigns) {
+  // The model's win (0.72) is wrong: the world wins 3 in 10. The design check sees it at
+  // risky (and at road, smooth 0.72 observed against 0.45) and the redesign switches to safe,
+  // learning road's costs as risky's branch showed them. Under safe the road is smooth 2 in 10
+  // (0.18 observed against the learned 0.72): checked against those learned costs it would
+  // redesign again, for nothing (the former rule did). The drift test compares it with what
+  // safe itself showed, and stays quiet for 3000 missions.
+  dcm d(road_config());
+  EXPECT_TRUE(enables(d.plant(), optimum(d.plant()), "go_risky"));
+  session_link link(d);
+  std::mt19937_64 world(11);
+  for (std::size_t i = 0; i < 3000; ++i) road_mission(link, i, 0.3, 0.8, 0.2, world);
+  link.reset(0);
+  adaptation_status s = d.adaptation();
+  ASSERT_EQ(s.redesigns.size(), 1u) << "redesigns after the first are false ones";
+  for (const moved_state& m : s.redesigns[0].moved) EXPECT_FALSE(m.against_reference);
+  EXPECT_EQ(d.generation(), 2u);
+  const automaton& g = d.plant();
+  const state_id road = *g.find_state("road");
+  const std::size_t smooth = transition_of(g, "road", "smooth");
+  EXPECT_TRUE(s.learned[road]);
+  EXPECT_NEAR(s.costs_in_force[smooth], 0.72, 0.1);  // as risky's branch showed it
+  EXPECT_NEAR(s.estimate[smooth], 0.18, 0.06);       // as safe's shows it
+  EXPECT_TRUE(s.last_test[road].tested);
+  EXPECT_TRUE(s.last_test[road].against_reference);
+  EXPECT_FALSE(s.last_test[road].drifted);
+  EXPECT_EQ(s.last_test[road].reference_visits, 200u);
+  // Against the learned costs, the former rule's test at 200 visits had its threshold at
+  // ε + 0.9·sqrt(ln(2kM/δ)/(2·200)) = 0.180: the road's gap is far beyond it.
+  const double design_threshold = 0.05 + 0.9 * std::sqrt(std::log(2.0 * 10 * 10 / 0.05) / 400);
+  EXPECT_GT(s.costs_in_force[smooth] - s.estimate[smooth], design_threshold + 0.2);
+
+  // Then the road after safe becomes smooth 7 in 10 (Δ = 0.9·0.5 = 0.45 per visit, a visit
+  // per mission). With W = r = 200, M = 10 outcomes under safe, k = 10: the threshold is
+  // ε + 0.9·sqrt(ln(2kM/δ)·(1/200 + 1/200)/2) = 0.233, crossed after k* = W·0.233/Δ = 104
+  // new visits; the next test (every 20) sees it: a delay in (104, 124], ± the noise.
+  const double h = 0.9 * std::sqrt(std::log(2.0 * 10 * 10 / 0.05) * (2.0 / 200) / 2.0);
+  const double k_star = 200 * (0.05 + h) / 0.45;
+  ASSERT_NEAR(k_star, 103.7, 0.5);
+  long delay = -1;
+  for (std::size_t i = 0; i < 600 && delay < 0; ++i) {
+    road_mission(link, 10000 + i, 0.3, 0.8, 0.7, world);
+    if (d.adaptation().redesigns.size() > 1) delay = static_cast<long>(i + 1);
+  }
+  ASSERT_GE(delay, 0) << "the change of the road was not seen within 600 missions";
+  std::cout << "[ road ] the change seen " << delay << " missions after it (k* = " << k_star
+            << ")\n";
+  EXPECT_GE(delay, k_star - 40);
+  EXPECT_LE(delay, k_star + 20 + 40);
+  s = d.adaptation();
+  ASSERT_EQ(s.redesigns.size(), 2u);
+  ASSERT_EQ(s.redesigns[1].moved.size(), 1u);
+  EXPECT_EQ(s.redesigns[1].moved[0].state, road);
+  EXPECT_TRUE(s.redesigns[1].moved[0].against_reference);
+}
+
 TEST(Adaptation, AFailedRedesignKeepsTheSupervisorInForceAndSaysWhy) {
   adaptation_options o = gamble_options();
   o.synthesis.max_iterations = 1;  // warm-started, the switch to safe needs a second evaluation

@@ -245,3 +245,54 @@ TEST(DriftBaseline, LearnedCostsUndoTheScaleAndKeepWhatCannotBeSeen) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(ReferenceTest, TwoSamplesOfTheSameClosedLoopAreComparedWithBothHalfWidths) {
+  // one_choice under f = {c1, u}: the reference sees c1 in 300 of 500 visits (the pool 0.54
+  // with θ = 0.1, u 0.36); the window of 400 sees c1 in 200 (pool 0.45, u 0.45). The two
+  // outcomes moved by 0.09 each: the statistic.
+  const automaton g = one_choice();
+  const state_feedback f{{1, 0, 1}};
+  const drift_baseline b = make_baseline(g, &f);
+  drift_options o{.epsilon = 0.02, .delta = 0.05, .min_visits = 400, .tests_per_window = 10};
+  reference_sample ref(g, 0.1, 500);
+  online_estimator est(g, 0.1, 400);
+  for (int i = 0; i < 500; ++i) ref.observe_transition(0, i < 300 ? 0 : 2);
+  ref.observe_transition(0, 0);  // complete: no longer taken
+  EXPECT_TRUE(ref.complete(0));
+  EXPECT_EQ(ref.visits(0), 500u);
+  EXPECT_NEAR(ref.frequency(0), 0.54, 1e-15);
+  EXPECT_NEAR(ref.frequency(2), 0.36, 1e-15);
+  for (int i = 0; i < 400; ++i) est.observe_transition(i < 200 ? 0 : 2);
+  const state_test t = test_state_against_reference(est, ref, b, 0, o);
+  EXPECT_TRUE(t.drift.tested);
+  EXPECT_TRUE(t.drift.against_reference);
+  EXPECT_EQ(t.drift.reference_visits, 500u);
+  EXPECT_NEAR(t.drift.statistic, 0.09, 1e-15);
+  // h = 0.9·sqrt(ln(2·10·2/0.05)·(1/400 + 1/500)/2) = 0.1104: wider than one sample of 400
+  // against exact costs (0.0823), so 0.09 < 0.02 + 0.1104 is not a drift here.
+  const double h = 0.9 * std::sqrt(std::log(800.0) * (1.0 / 400 + 1.0 / 500) / 2.0);
+  EXPECT_NEAR(h, 0.1104, 5e-5);
+  EXPECT_NEAR(t.drift.threshold, 0.02 + h, 1e-15);
+  EXPECT_FALSE(t.drift.drifted);
+  EXPECT_DOUBLE_EQ(t.alpha, 0.05 * 2 / (10 * 2));
+  // u at 3 visits in 4 of the window: moved by 0.315, a drift.
+  online_estimator far(g, 0.1, 400);
+  for (int i = 0; i < 400; ++i) far.observe_transition(i < 100 ? 0 : 2);
+  EXPECT_TRUE(test_state_against_reference(far, ref, b, 0, o).drift.drifted);
+  // A reference not yet complete: not tested, nothing spent.
+  ref.restart(0);
+  EXPECT_EQ(ref.visits(0), 0u);
+  const state_test none = test_state_against_reference(est, ref, b, 0, o);
+  EXPECT_FALSE(none.drift.tested);
+  EXPECT_EQ(none.alpha, 0.0);
+}
+
+TEST(ReferenceTest, BadArgumentsAreModelErrors) {
+  const automaton g = one_choice();
+  EXPECT_THROW(reference_sample(g, 1.0, 10), model_error);
+  EXPECT_THROW(reference_sample(g, 0.1, 0), model_error);
+}
+
+}  // namespace

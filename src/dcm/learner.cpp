@@ -25,11 +25,14 @@ nlohmann::ordered_json redesign_to_json(const redesign_record& r, const automato
   using ojson = nlohmann::ordered_json;
   ojson moved = ojson::array();
   for (const moved_state& m : r.moved)
-    moved.push_back({{"state", m.state},
-                     {"name", g.state_name(m.state)},
-                     {"visits", m.visits},
-                     {"statistic", m.statistic},
-                     {"threshold", m.threshold}});
+    moved.push_back(
+        {{"state", m.state},
+         {"name", g.state_name(m.state)},
+         {"visits", m.visits},
+         {"statistic", m.statistic},
+         {"threshold", m.threshold},
+         {"test", m.against_reference ? "drift" : "design"},
+         {"reference_visits", m.against_reference ? ojson(m.reference_visits) : ojson(nullptr)}});
   ojson j;
   j["mission"] = r.mission;
   j["time"] = r.time;
@@ -86,9 +89,12 @@ redesign_record record_from_json(const json& j) {
   r.time = j.at("time").get<std::string>();
   r.ok = j.at("ok").get<bool>();
   r.error = j.at("error").is_null() ? std::string() : j.at("error").get<std::string>();
-  for (const json& m : j.at("moved"))
+  for (const json& m : j.at("moved")) {
+    const bool drift = m.value("test", "design") == "drift";
     r.moved.push_back({m.at("state").get<state_id>(), m.at("visits").get<std::size_t>(),
-                       m.at("statistic").get<double>(), m.at("threshold").get<double>()});
+                       m.at("statistic").get<double>(), m.at("threshold").get<double>(), drift,
+                       drift ? m.at("reference_visits").get<std::size_t>() : 0});
+  }
   r.mu_initial_designed = j.at("mu_initial_designed").get<double>();
   r.mu_initial_before = j.at("mu_initial_before").get<double>();
   r.mu_initial_after = j.at("mu_initial_after").get<double>();
@@ -109,6 +115,11 @@ dcm_learner::dcm_learner(dcm& d, adaptation_options options, std::optional<state
       plant_(d.plant()),
       o_(std::move(options)),
       est_(d.plant(), o_.theta, o_.window),
+      ref_(d.plant(), o_.theta,
+           o_.window > 0 ? o_.window : std::max<std::size_t>(o_.drift.min_visits, 1)),
+      ref_generation_(d.plant().num_states(), 0),
+      after_ref_(d.plant().num_states(), 0),
+      learned_(d.plant().num_states(), 0),
       visits_(d.plant().num_states(), 0),
       changed_at_(d.plant().num_states(), 0),
       since_test_(d.plant().num_states(), 0),
@@ -124,7 +135,9 @@ dcm_learner::dcm_learner(dcm& d, adaptation_options options, std::optional<state
     throw model_error("adaptation: the synthesis needs at least one policy evaluation");
   for (state_id q = 0; q < plant_.num_states(); ++q) last_[q].state = q;
   std::vector<double> costs(plant_.costs().begin(), plant_.costs().end());
-  install(prepare(policy ? *policy : permissive(plant_), std::move(costs), std::nullopt), 1);
+  install(prepare(policy ? *policy : permissive(plant_), std::move(costs),
+                  std::vector<unsigned char>(plant_.num_states(), 0), std::nullopt),
+          1);
   if (!policy) policy_.reset();
   mu_designed_ = mu_initial(in_force_, policy_, dcm_.conv());
   if (!o_.state_dir.empty()) {
@@ -139,8 +152,7 @@ dcm_learner::dcm_learner(dcm& d, adaptation_options options, std::optional<state
     replayed_ = missions_;
     // What the journal counted gets its tests now, as if its missions had just ended.
     for (state_id q = 0; q < plant_.num_states(); ++q)
-      if (since_test_[q] >= period() && est_.recent_visits(q) >= o_.drift.min_visits &&
-          !queued_[q]) {
+      if (since_test_[q] >= period() && testable(q) && !queued_[q]) {
         queued_[q] = 1;
         due_.push_back(q);
       }
@@ -171,9 +183,16 @@ std::size_t dcm_learner::period() const {
   return std::max<std::size_t>(1, span / std::max<std::size_t>(o_.drift.tests_per_window, 1));
 }
 
+bool dcm_learner::testable(state_id q) const {
+  const std::size_t n = est_.recent_visits(q);
+  if (n < std::max<std::size_t>(o_.drift.min_visits, 1)) return false;
+  return !learned_[q] || (ref_.complete(q) && after_ref_[q] >= n);
+}
+
 dcm_learner::prepared dcm_learner::prepare(state_feedback policy, std::vector<double> costs,
+                                           std::vector<unsigned char> learned,
                                            const std::optional<state_feedback>& in_force) const {
-  prepared p{std::move(policy), std::move(costs), plant_, {}, {}};
+  prepared p{std::move(policy), std::move(costs), plant_, {}, std::move(learned), {}};
   p.plant.set_costs(p.costs);
   p.baseline = make_baseline(p.plant, &p.policy);
   const auto& offsets = plant_.offsets();
@@ -192,8 +211,17 @@ void dcm_learner::install(prepared p, std::uint64_t generation) {
     changed_at_[q] = generation;
     est_.forget(q);
     since_test_[q] = 0;
+  }
+  // Every state's closed loop may differ under the new supervisor (a state of the model need
+  // not be Markov): every reference starts anew. The last tests were of the old supervisor:
+  // the reply shows the new one's only.
+  for (state_id q = 0; q < plant_.num_states(); ++q) {
+    ref_.restart(q);
+    ref_generation_[q] = generation;
+    after_ref_[q] = 0;
     last_[q] = state_drift{.state = q};
   }
+  learned_ = std::move(p.learned);
   policy_ = std::move(p.policy);
   in_force_ = std::move(p.plant);
   costs_in_force_ = std::move(p.costs);
@@ -214,7 +242,17 @@ void dcm_learner::count(std::uint64_t generation, std::span<const outcome_code> 
       est_.observe_other(q);
     else
       est_.observe_transition(o);
-    if (++since_test_[q] >= every && !queued_[q] && est_.recent_visits(q) >= o_.drift.min_visits) {
+    if (ref_.complete(q))
+      ++after_ref_[q];
+    else if (generation >= ref_generation_[q]) {  // the reference is of the closed loop in force
+      if (other)
+        ref_.observe_other(q);
+      else
+        ref_.observe_transition(q, o);
+      // Without a window the estimate would hold the reference's visits too: it restarts.
+      if (o_.window == 0 && ref_.complete(q) && learned_[q]) est_.forget(q);
+    }
+    if (++since_test_[q] >= every && !queued_[q] && testable(q)) {
       queued_[q] = 1;
       due_.push_back(q);
     }
@@ -263,12 +301,18 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
   for (state_id q : due_) {
     queued_[q] = 0;
     since_test_[q] = 0;
-    const state_test t = test_state_drift(est_, baseline_, q, o_.drift);
+    // A state still on the model's costs is checked against them (the design check); once
+    // learned, against what the supervisor in force showed (the drift test).
+    const state_test t = learned_[q]
+                             ? test_state_against_reference(est_, ref_, baseline_, q, o_.drift)
+                             : test_state_drift(est_, baseline_, q, o_.drift);
     if (!t.drift.tested) continue;
     ++tests_;
     alpha_spent_ += t.alpha;
     last_[q] = t.drift;
-    if (t.drift.drifted) moved.push_back({q, t.drift.visits, t.drift.statistic, t.drift.threshold});
+    if (t.drift.drifted)
+      moved.push_back({q, t.drift.visits, t.drift.statistic, t.drift.threshold,
+                       t.drift.against_reference, t.drift.reference_visits});
   }
   due_.clear();
   if ((moved.empty() && !requested_) || redesign_running_) return;
@@ -281,11 +325,15 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
   r.moved = std::move(moved);
   r.mu_initial_designed = mu_designed_;
   std::vector<double> costs = adapted_costs(est_, baseline_, costs_in_force_, o_.drift.min_visits);
+  std::vector<unsigned char> learned = learned_;  // adapted_costs' rule: enough recent visits
+  for (state_id q = 0; q < plant_.num_states(); ++q)
+    if (est_.recent_visits(q) >= std::max<std::size_t>(o_.drift.min_visits, 1)) learned[q] = 1;
   const std::optional<state_feedback> old_policy = policy_;
   std::string moved_text = r.moved.empty() ? "nothing (requested)" : "";
   for (const moved_state& m : r.moved)
-    moved_text += fmt::format("{}{} ({:.3f} > {:.3f})", moved_text.empty() ? "" : ", ",
-                              plant_.state_name(m.state), m.statistic, m.threshold);
+    moved_text += fmt::format(
+        "{}{} ({}: {:.3f} > {:.3f})", moved_text.empty() ? "" : ", ", plant_.state_name(m.state),
+        m.against_reference ? "drift test" : "design check", m.statistic, m.threshold);
   lock.unlock();
 
   // Off the lock: missions keep being counted, robots keep being answered.
@@ -309,7 +357,7 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
     r.mu_initial_after = g.initial() == no_state ? 0.0 : s.mu[g.initial()];
     compiled =
         dcm_.compile(supervisor(s.policy), fmt::format("adapted-{}", dcm_.generation() + 1), costs);
-    next = prepare(std::move(s.policy), std::move(costs), old_policy);
+    next = prepare(std::move(s.policy), std::move(costs), std::move(learned), old_policy);
     r.ok = true;
   } catch (const std::exception& e) {
     r.ok = false;
@@ -333,13 +381,14 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
                     "stays",
                     r.mission, r.error, moved_text));
   }
-  journal_redesign(r, r.ok ? &*policy_ : nullptr, costs_in_force_);
+  journal_redesign(r, r.ok ? &*policy_ : nullptr, costs_in_force_, learned_);
   redesigns_.push_back(std::move(r));
   redesign_running_ = false;
 }
 
 void dcm_learner::journal_redesign(const redesign_record& r, const state_feedback* policy,
-                                   std::span<const double> costs) {
+                                   std::span<const double> costs,
+                                   std::span<const unsigned char> learned) {
   if (!journal_) return;
   const std::string meta = redesign_to_json(r, plant_).dump();
   buffer_.clear();
@@ -349,6 +398,7 @@ void dcm_learner::journal_redesign(const redesign_record& r, const state_feedbac
   if (policy) {
     for (unsigned char e : policy->enabled) buffer_.push_back(std::byte{e});
     for (double c : costs) put<double>(buffer_, c);
+    for (unsigned char l : learned) buffer_.push_back(std::byte{l});
   }
   journal_->append(policy ? supervisor_record : failed_redesign_record, buffer_);
   if (const std::error_code ec = journal_->sync())
@@ -391,7 +441,10 @@ void dcm_learner::replay(std::uint8_t type, std::span<const std::byte> payload) 
     throw model_error(fmt::format("journal: a redesign record is not valid: {}", e.what()));
   }
   if (type == supervisor_record) {
-    if (payload.size() != at + n_transitions * (1 + sizeof(double)))
+    // Since the two-sample drift test the record ends with the learned flags (a byte per
+    // state); an older one without them has learned what differs from the model's costs.
+    const std::size_t without = at + n_transitions * (1 + sizeof(double));
+    if (payload.size() != without && payload.size() != without + plant_.num_states())
       throw model_error("journal: a supervisor record does not fit this model's transitions");
     state_feedback f;
     f.enabled.resize(n_transitions);
@@ -400,9 +453,20 @@ void dcm_learner::replay(std::uint8_t type, std::span<const std::byte> payload) 
     at += n_transitions;
     std::vector<double> costs(n_transitions);
     std::memcpy(costs.data(), payload.data() + at, n_transitions * sizeof(double));
+    at += n_transitions * sizeof(double);
+    std::vector<unsigned char> learned(plant_.num_states(), 0);
+    const auto design = plant_.costs();
+    for (state_id q = 0; q < plant_.num_states(); ++q) {
+      if (at < payload.size()) {
+        learned[q] = payload[at + q] != std::byte{0} ? 1 : 0;
+        continue;
+      }
+      for (std::size_t t = plant_.offsets()[q]; t < plant_.offsets()[q + 1]; ++t)
+        if (costs[t] != design[t]) learned[q] = 1;
+    }
     dcm_.publish(dcm_.compile(supervisor(f), fmt::format("adapted-{}", r.generation), costs),
                  r.generation);
-    install(prepare(f, std::move(costs), policy_), r.generation);
+    install(prepare(f, std::move(costs), std::move(learned), policy_), r.generation);
     mu_designed_ = r.mu_initial_after;
   }
   redesigns_.push_back(std::move(r));
@@ -460,6 +524,9 @@ adaptation_status dcm_learner::status() const {
     for (std::size_t t = plant_.offsets()[q]; t < plant_.offsets()[q + 1]; ++t)
       s.estimate[t] = est_.estimate(q, t);
   s.expected = baseline_.expected;
+  s.learned = learned_;
+  s.reference_visits.resize(n);
+  for (state_id q = 0; q < n; ++q) s.reference_visits[q] = ref_.visits(q);
   s.costs_in_force = costs_in_force_;
   s.redesigns = redesigns_;
   s.redesign_running = redesign_running_;

@@ -45,14 +45,19 @@ class dcm_learner {
     std::vector<double> costs;
     automaton plant;  // with those costs
     drift_baseline baseline;
-    std::vector<state_id> changed;  // states whose enabled set differs from the one in force
+    std::vector<unsigned char> learned;  // per state: its costs came from observations
+    std::vector<state_id> changed;       // states whose enabled set differs from the one in force
   };
   prepared prepare(state_feedback policy, std::vector<double> costs,
+                   std::vector<unsigned char> learned,
                    const std::optional<state_feedback>& in_force) const;
+  // Whether q can be tested now: enough recent visits and, once its costs are learned, a
+  // complete reference and a window wholly observed after it.
+  bool testable(state_id q) const;
   void install(prepared p, std::uint64_t generation);
   void replay(std::uint8_t type, std::span<const std::byte> payload);
   void journal_redesign(const redesign_record& r, const state_feedback* policy,
-                        std::span<const double> costs);
+                        std::span<const double> costs, std::span<const unsigned char> learned);
   void worker();
   void log(std::string_view line) const;
   std::size_t period() const;
@@ -66,10 +71,14 @@ class dcm_learner {
   bool stopping_ = false;
   bool replaying_ = false;
   online_estimator est_;
-  std::vector<std::uint64_t> visits_;      // per state, since the journal began
-  std::vector<std::uint64_t> changed_at_;  // per state: generation its enabled set last changed
-  std::vector<std::uint32_t> since_test_;  // per state: visits since its last test
-  std::vector<unsigned char> queued_;      // per state: in due_
+  reference_sample ref_;                       // per state, under the generation in force
+  std::vector<std::uint64_t> ref_generation_;  // per state: the generation its reference is of
+  std::vector<std::uint32_t> after_ref_;       // per state: visits counted since its reference
+  std::vector<unsigned char> learned_;         // per state: its costs in force were learned
+  std::vector<std::uint64_t> visits_;          // per state, since the journal began
+  std::vector<std::uint64_t> changed_at_;      // per state: generation its enabled set last changed
+  std::vector<std::uint32_t> since_test_;      // per state: visits since its last test
+  std::vector<unsigned char> queued_;          // per state: in due_
   std::vector<state_id> due_;
   std::vector<state_drift> last_;         // per state: the last test
   std::vector<state_id> source_;          // per transition

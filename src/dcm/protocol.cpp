@@ -158,6 +158,9 @@ ojson adaptation_to_json(const adaptation_status& s, const dcm& d, bool per_stat
     st["visits"] = s.visits[q];
     st["recent_visits"] = s.recent_visits[q];
     st["accuracy"] = s.accuracy[q];
+    st["learned"] = s.learned[q] != 0;
+    st["reference_visits"] = s.learned[q] ? ojson(s.reference_visits[q]) : ojson(nullptr);
+    st["test"] = s.learned[q] ? "drift" : "design";
     st["tested"] = t.tested;
     st["statistic"] = t.tested ? ojson(t.statistic) : ojson(nullptr);
     st["threshold"] = t.tested ? ojson(t.threshold) : ojson(nullptr);
@@ -203,8 +206,9 @@ std::string adaptation_text(const nlohmann::json& j, bool states) {
     for (const auto& r : redesigns) {
       std::string moved;
       for (const auto& m : r.at("moved"))
-        moved += fmt::format("{}{} ({:.3f})", moved.empty() ? "" : ", ",
-                             m.at("name").get<std::string>(), m.at("statistic").get<double>());
+        moved += fmt::format("{}{} ({:.3f}, {})", moved.empty() ? "" : ", ",
+                             m.at("name").get<std::string>(), m.at("statistic").get<double>(),
+                             m.value("test", "design"));
       rows.push_back(
           {std::to_string(r.at("mission").get<std::uint64_t>()), r.at("time").get<std::string>(),
            r.at("ok").get<bool>() ? std::to_string(r.at("generation").get<std::uint64_t>())
@@ -221,15 +225,18 @@ std::string adaptation_text(const nlohmann::json& j, bool states) {
     rows.push_back(
         {st.at("name").get<std::string>(), std::to_string(st.at("visits").get<std::uint64_t>()),
          std::to_string(st.at("recent_visits").get<std::size_t>()),
-         fmt::format("{:.3f}", st.at("accuracy").get<double>()),
+         fmt::format("{:.3f}", st.at("accuracy").get<double>()), st.value("test", "design"),
+         st.contains("reference_visits") && !st["reference_visits"].is_null()
+             ? std::to_string(st["reference_visits"].get<std::size_t>())
+             : "-",
          st.at("tested").get<bool>() ? fmt::format("{:.3f}", st.at("statistic").get<double>())
                                      : "-",
          st.at("tested").get<bool>() ? fmt::format("{:.3f}", st.at("threshold").get<double>())
                                      : "-",
          st.at("drifted").get<bool>() ? "yes" : ""});
-  out += "\n" +
-         detail::text_table(
-             {"state", "visits", "recent", "accuracy", "statistic", "threshold", "drifted"}, rows);
+  out += "\n" + detail::text_table({"state", "visits", "recent", "accuracy", "test", "reference",
+                                    "statistic", "threshold", "drifted"},
+                                   rows);
   return out;
 }
 

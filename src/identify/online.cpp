@@ -217,6 +217,76 @@ state_test test_state_drift(const online_estimator& est, const drift_baseline& b
   return r;
 }
 
+reference_sample::reference_sample(const automaton& plant, double theta, std::size_t size)
+    : plant_(&plant),
+      theta_(theta),
+      size_(size),
+      visits_(plant.num_states(), 0),
+      counts_(plant.num_transitions(), 0),
+      source_(plant.num_transitions()) {
+  if (!(theta >= 0.0 && theta < 1.0))
+    throw model_error(fmt::format("reference sample: theta must be in [0, 1), got {}", theta));
+  if (size == 0) throw model_error("reference sample: its size must be at least 1 visit");
+  for (state_id q = 0; q < plant.num_states(); ++q)
+    for (std::size_t t = plant.offsets()[q]; t < plant.offsets()[q + 1]; ++t) source_[t] = q;
+}
+
+void reference_sample::observe_transition(state_id q, std::size_t t) {
+  if (complete(q)) return;
+  ++counts_[t];
+  ++visits_[q];
+}
+
+void reference_sample::observe_other(state_id q) {
+  if (!complete(q)) ++visits_[q];
+}
+
+void reference_sample::restart(state_id q) {
+  visits_[q] = 0;
+  for (std::size_t t = plant_->offsets()[q]; t < plant_->offsets()[q + 1]; ++t) counts_[t] = 0;
+}
+
+double reference_sample::frequency(std::size_t t) const {
+  const std::uint32_t n = visits_[source_[t]];
+  return n ? (1.0 - theta_) * static_cast<double>(counts_[t]) / static_cast<double>(n) : 0.0;
+}
+
+state_test test_state_against_reference(const online_estimator& est, const reference_sample& ref,
+                                        const drift_baseline& b, state_id q,
+                                        const drift_options& o) {
+  check_drift_options(o);
+  state_test r;
+  r.drift.state = q;
+  r.drift.against_reference = true;
+  r.drift.visits = est.recent_visits(q);
+  r.drift.reference_visits = ref.visits(q);
+  const std::size_t least = std::max<std::size_t>(o.min_visits, 1);
+  r.drift.tested = b.outcomes[q] > 0 && r.drift.visits >= least && ref.complete(q);
+  if (!r.drift.tested) return r;
+  const auto& offsets = est.plant().offsets();
+  double pool_estimate = 0.0, pool_reference = 0.0;
+  for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
+    if (b.disabled[t]) continue;
+    if (b.pooled[t]) {
+      pool_estimate += est.estimate(q, t);
+      pool_reference += ref.frequency(t);
+      continue;
+    }
+    r.drift.statistic =
+        std::max(r.drift.statistic, std::abs(est.estimate(q, t) - ref.frequency(t)));
+  }
+  r.drift.statistic = std::max(r.drift.statistic, std::abs(pool_estimate - pool_reference));
+  const double m = static_cast<double>(std::max<std::size_t>(b.total_outcomes, 1));
+  const double k = static_cast<double>(std::max<std::size_t>(o.tests_per_window, 1));
+  const double spread = 1.0 / static_cast<double>(r.drift.visits) +
+                        1.0 / static_cast<double>(r.drift.reference_visits);
+  r.drift.threshold =
+      o.epsilon + (1.0 - est.theta()) * std::sqrt(std::log(2.0 * k * m / o.delta) * spread / 2.0);
+  r.drift.drifted = r.drift.statistic > r.drift.threshold;
+  r.alpha = o.delta * static_cast<double>(b.outcomes[q]) / (k * m);
+  return r;
+}
+
 std::vector<double> adapted_costs(const online_estimator& est, const drift_baseline& b,
                                   std::span<const double> in_force, std::size_t min_visits) {
   const automaton& g = est.plant();

@@ -51,6 +51,10 @@ struct moved_state {
   std::size_t visits = 0;  ///< recent visits
   double statistic = 0.0;  ///< largest |estimate − expected| over its outcomes
   double threshold = 0.0;
+  /// Which test: false, the design check (against the costs in force); true, the drift test
+  /// (against the reference observed under the supervisor in force, of reference_visits).
+  bool against_reference = false;
+  std::size_t reference_visits = 0;
 };
 
 struct redesign_record {
@@ -87,6 +91,10 @@ struct adaptation_status {
   std::vector<double> estimate;
   std::vector<double> expected;
   std::vector<double> costs_in_force;
+  /// Per plant state: its costs in force were learned (it gets the drift test, not the design
+  /// check), and the visits in its reference sample so far.
+  std::vector<unsigned char> learned;
+  std::vector<std::size_t> reference_visits;
   std::vector<redesign_record> redesigns;
   bool redesign_running = false;
   /// Σ α of the tests so far: a bound on the expected false redesigns of a stationary run.

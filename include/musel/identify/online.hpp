@@ -79,6 +79,10 @@ struct state_drift {
   /// ε + the Hoeffding half-width at confidence 1 − δ, shared by the tested transitions
   double threshold = 0.0;
   bool drifted = false;  ///< statistic > threshold
+  /// Against what: false, the costs in force (the design check); true, the reference sample
+  /// observed under the supervisor in force (the drift test), of `reference_visits` visits.
+  bool against_reference = false;
+  std::size_t reference_visits = 0;
 };
 
 struct drift_report {
@@ -126,6 +130,44 @@ struct state_test {
 };
 state_test test_state_drift(const online_estimator& estimate, const drift_baseline& baseline,
                             state_id q, const drift_options& options);
+
+/// The outcomes of the first `size` visits of each state since its reference last restarted:
+/// what the closed loop in force showed there, the other sample of test_state_against_reference.
+/// Frequencies carry the (1 − θ) of the estimate, so that the two compare as they are.
+class reference_sample {
+ public:
+  /// Throws model_error unless 0 <= θ < 1 and size >= 1.
+  reference_sample(const automaton& plant, double theta, std::size_t size);
+  /// Takes transition t of state q (or "other" at q) while q's sample is not complete.
+  void observe_transition(state_id q, std::size_t t);
+  void observe_other(state_id q);
+  void restart(state_id q);
+  std::size_t size() const noexcept { return size_; }
+  std::size_t visits(state_id q) const { return visits_[q]; }
+  bool complete(state_id q) const { return visits_[q] >= size_; }
+  double frequency(std::size_t t) const;  ///< of transition t, at its state
+
+ private:
+  const automaton* plant_;
+  double theta_;
+  std::size_t size_;
+  std::vector<std::uint32_t> visits_;  // per state
+  std::vector<std::uint32_t> counts_;  // per transition
+  std::vector<state_id> source_;       // per transition
+};
+
+/// The drift test of a state whose costs in force were learned (docs/adaptation.md, "Two
+/// samples"): the recent window against the reference sample observed under the same
+/// supervisor, outcome by outcome as test_state_drift compares them (commands pooled, disabled
+/// transitions left out). Two independent means of n and r visits differ by more than t with
+/// chance at most 2·exp(−2t² / (1/n + 1/r)), so the threshold is ε + (1 − θ)·
+/// sqrt(ln(2kM/δ)·(1/n + 1/r)/2) and the test spends the same α(q) = δ·m(q)/(kM). It needs no
+/// model to be Markov: under a fixed supervisor in a world that does not change, both samples
+/// come from the same missions' law. Untested while either sample is too small.
+state_test test_state_against_reference(const online_estimator& estimate,
+                                        const reference_sample& reference,
+                                        const drift_baseline& baseline, state_id q,
+                                        const drift_options& options);
 
 /// The plant costs the estimate points to, for a redesign: at every state with at least
 /// `min_visits` recent visits, the enabled transitions' estimates with the supervisor's scale

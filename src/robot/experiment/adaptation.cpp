@@ -3,6 +3,7 @@
 #include "musel/robot/experiment/adaptation.hpp"
 
 #include <fmt/format.h>
+#include <algorithm>
 
 #include <chrono>
 #include <mutex>
@@ -165,8 +166,15 @@ void collect_swaps(adaptation_experiment_result& r, const adaptation_status& ada
   r.tests = adaptive.tests;
   r.stationary_missions = o.stationary_missions;
   r.stationary_seed = o.stationary_seed;
-  for (const redesign_record& rec : stationary.redesigns)
-    r.false_redesigns.push_back(static_cast<std::size_t>(rec.mission));
+  for (const redesign_record& rec : stationary.redesigns) {
+    // A redesign that no drift test asked for (all its states failed the design check) put
+    // learned costs where the model's were wrong; any other one is a false redesign.
+    const bool design_only = !rec.moved.empty() &&
+                             std::none_of(rec.moved.begin(), rec.moved.end(),
+                                          [](const moved_state& m) { return m.against_reference; });
+    (design_only ? r.design_corrections : r.false_redesigns)
+        .push_back(static_cast<std::size_t>(rec.mission));
+  }
   r.stationary_redesigns = stationary.redesigns;
   r.stationary_alpha_spent = stationary.alpha_spent;
   r.stationary_tests = stationary.tests;

@@ -703,6 +703,16 @@ adaptation_experiment_options adaptation_options_for(const paper_options& o,
   return ao;
 }
 
+// "mission 7" or "missions 7, 9".
+std::string missions_phrase(const std::vector<std::size_t>& v) {
+  return (v.size() == 1 ? "mission " : "missions ") + missions_list(v);
+}
+
+// Which of the learner's two tests moved a state.
+const char* test_name(const moved_state& m) {
+  return m.against_reference ? "drift test" : "design check";
+}
+
 // The adaptation section of one engine: `a` on `world` (a file), its data as stem.csv/.png.
 std::string adaptation_report_section(const paper_result& r, const adaptation_experiment_result& a,
                                       const std::filesystem::path& world, const std::string& stem,
@@ -717,9 +727,12 @@ std::string adaptation_report_section(const paper_result& r, const adaptation_ex
       "every contender over the same ones (common random numbers). **Fixed S\\*** is the "
       "optimum of the costs identified from {} open-plant missions before the change (seed {}), "
       "kept throughout; the **adaptive DCM** starts from it, counts every mission it serves "
-      "({}, `decide uniform`, synchronous redesigns) and redesigns when a state's "
-      "costs drift (window {} visits, ε = {}, δ = {}, tested from {} visits, {} tests per "
-      "window, θ = {}); the **oracle** switches at the change to the optimum of costs "
+      "({}, `decide uniform`, synchronous redesigns) and redesigns when a state fails its "
+      "test: the design check (the recent estimate against the costs in force) while the "
+      "state's costs are the model's, the drift test (against the first window of visits the "
+      "supervisor in force showed) once they are learned (window {} visits, ε = {}, δ = {}, "
+      "tested from {} visits, {} tests per window, θ = {}); the **oracle** switches at the change "
+      "to the optimum of costs "
       "identified from {} open-plant missions of the changed world (seed {}); G is the open "
       "plant. Under the costs after the change, μ(initial) is {} for fixed S\\* and {} for the "
       "oracle's optimum; the two differ at {} states.\n\n",
@@ -746,8 +759,9 @@ std::string adaptation_report_section(const paper_result& r, const adaptation_ex
   for (const adaptation_swap& s : a.swaps) {
     std::string moved;
     for (const moved_state& m : s.record.moved)
-      moved += fmt::format("{}`{}` ({:.3f} > {:.3f}, {} visits)", moved.empty() ? "" : ", ",
-                           a.before.plant.state_name(m.state), m.statistic, m.threshold, m.visits);
+      moved += fmt::format("{}`{}` ({}: {:.3f} > {:.3f}, {} visits)", moved.empty() ? "" : ", ",
+                           a.before.plant.state_name(m.state), test_name(m), m.statistic,
+                           m.threshold, m.visits);
     md += fmt::format(
         "  - mission {}: {} moved; μ(initial) under the learned costs {} → {} ({} "
         "evaluations)\n",
@@ -760,17 +774,24 @@ std::string adaptation_report_section(const paper_result& r, const adaptation_ex
   if (a.stationary_missions > 0)
     md += fmt::format(
         "- **Stationary run** (the scenario without its change, {} missions, seed {}, the "
-        "same adaptive DCM): **{} false redesign{}** (missions: {}), against a budget of {:.3f} "
-        "(Σ α over its {} tests: the bound on the expected number of false redesigns).\n",
+        "same adaptive DCM): **{} false redesign{}** (by the drift test{}), against a budget of "
+        "{:.3f} (Σ α over its {} tests: the bound on the expected number of false redesigns); "
+        "and {} correction{} of the model by the design check{} (its costs at a state found "
+        "wrong under the supervisor in force; at most once per state, whose costs are learned "
+        "then).\n",
         a.stationary_missions, a.stationary_seed, a.false_redesigns.size(),
-        a.false_redesigns.size() == 1 ? "" : "s", missions_list(a.false_redesigns),
-        a.stationary_alpha_spent, a.stationary_tests);
+        a.false_redesigns.size() == 1 ? "" : "s",
+        a.false_redesigns.empty() ? "" : ": " + missions_phrase(a.false_redesigns),
+        a.stationary_alpha_spent, a.stationary_tests, a.design_corrections.size(),
+        a.design_corrections.size() == 1 ? "" : "s",
+        a.design_corrections.empty() ? "" : ": " + missions_phrase(a.design_corrections));
   for (const redesign_record& rec : a.stationary_redesigns) {
     std::string moved;
     for (const moved_state& m : rec.moved)
-      moved += fmt::format("{}`{}` ({:.3f} > {:.3f}, {} visits; {} in the identification)",
-                           moved.empty() ? "" : ", ", a.before.plant.state_name(m.state),
-                           m.statistic, m.threshold, m.visits, a.before.visits[m.state]);
+      moved +=
+          fmt::format("{}`{}` ({}: {:.3f} > {:.3f}, {} visits; {} in the identification)",
+                      moved.empty() ? "" : ", ", a.before.plant.state_name(m.state), test_name(m),
+                      m.statistic, m.threshold, m.visits, a.before.visits[m.state]);
     md += fmt::format("  - mission {}: {} moved; μ(initial) under the learned costs {} → {}\n",
                       rec.mission, moved, f4(rec.mu_initial_before), f4(rec.mu_initial_after));
   }

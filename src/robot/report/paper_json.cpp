@@ -52,6 +52,7 @@ nlohmann::json adaptation_json(const adaptation_experiment_result& a) {
           {"tests", a.tests},
           {"false_redesigns", a.false_redesigns.size()},
           {"false_redesign_missions", a.false_redesigns},
+          {"design_corrections", a.design_corrections},
           {"stationary_missions", a.stationary_missions},
           {"stationary_seed", a.stationary_seed},
           {"stationary_alpha_spent", a.stationary_alpha_spent},

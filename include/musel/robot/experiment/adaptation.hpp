@@ -97,12 +97,16 @@ struct adaptation_experiment_result {
   std::size_t redesigns_before_change = 0;
   double alpha_spent = 0.0;  ///< by the drift run's tests
   std::uint64_t tests = 0;
-  /// The stationary run: its missions, the missions of its (false) redesigns, the α its tests
-  /// spent (the bound on the expected false redesigns) and how many tests.
+  /// The stationary run: its missions, its redesigns, the α its tests spent (the bound on the
+  /// expected false redesigns) and how many tests. Its redesigns are of two kinds
+  /// (docs/adaptation.md, "Two tests"): by the drift test, against what the supervisor in force
+  /// showed (false: the world did not change), and by the design check, the model's costs found
+  /// wrong under the supervisor (at most once per state: its costs are learned then).
   std::size_t stationary_missions = 0;
   std::uint64_t stationary_seed = 0;
-  std::vector<std::size_t> false_redesigns;
-  std::vector<redesign_record> stationary_redesigns;  ///< the same, with what moved
+  std::vector<std::size_t> false_redesigns;           ///< missions, by the drift test
+  std::vector<std::size_t> design_corrections;        ///< missions, by the design check only
+  std::vector<redesign_record> stationary_redesigns;  ///< all of them, with what moved
   double stationary_alpha_spent = 0.0;
   std::uint64_t stationary_tests = 0;
   double seconds = 0.0;
