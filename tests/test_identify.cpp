@@ -1,5 +1,6 @@
 // Identification of event costs from traces (docs/theory.md §5): the estimator, the Hoeffding
 // bound, unmodelled events, unvisited states, the history, and the trace format.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -136,6 +137,24 @@ TEST(Identify, RecursiveEstimateIsTheFrequencyWithResidue) {
       EXPECT_NEAR(id.plant.costs()[t], batch, 1e-12);
     }
   }
+}
+
+TEST(Identify, AnAccuracyAboveOneIsShownAsNone) {
+  // sqrt(ln(2/0.05)/(2n)): 1.3581 at one visit says nothing about a probability; at 500
+  // visits of every state the bound is 0.0607.
+  const automaton g = example_plant("three-state-machine.yaml");
+  identify_options o;
+  o.restart_each_line = true;
+  const identification one = identify(g, sample_walks(g, 1, 3), o);
+  ASSERT_EQ(one.min_visits(), 1u);
+  EXPECT_EQ(accuracy_phrase(one),
+            "no Hoeffding accuracy at confidence 0.95: too few visits, the bound at 1 is 1.3581");
+  const identification many = identify(g, sample_walks(g, 2000, 3), o);
+  const std::size_t n = many.min_visits();
+  ASSERT_GE(n, 100u);
+  EXPECT_EQ(accuracy_phrase(many),
+            fmt::format("Hoeffding accuracy {:.4f} at confidence 0.95",
+                        std::sqrt(std::log(2.0 / 0.05) / (2.0 * static_cast<double>(n)))));
 }
 
 TEST(Identify, UnmodelledEventsAreReportedAndRaiseTheta) {

@@ -96,7 +96,14 @@ TEST(Paper, WritesEveryFileAndTheReportLinksThem) {
   EXPECT_EQ(read_file(dir / "table2.csv").substr(0, 16), "k,paper,optimal\n");
   EXPECT_EQ(read_file(dir / "table3.csv").substr(0, 40),
             "item,G,S1,S2,S*,optimal,Q-learning\nstate");
-  // Table II: both rules start from the plant and end at μ*.
+  // Table II: both rules start from the plant and end at μ*; the report says why the
+  // published column is on another scale (4.1663 / 0.8662), and shows no accuracy above 1.
+  EXPECT_NE(r.report.find("This run's μ is about 4.8 times the published one because the model "
+                          "differs, not the method"),
+            std::string::npos);
+  EXPECT_NE(r.report.find("fewest visits 1 (no Hoeffding accuracy at confidence 0.95: too few "
+                          "visits, the bound at 1 is 1.3581)"),
+            std::string::npos);
   ASSERT_FALSE(r.optimal_rule.iterations.empty());
   EXPECT_DOUBLE_EQ(r.paper_rule.iterations.front().mu_initial,
                    r.optimal_rule.iterations.front().mu_initial);

@@ -32,9 +32,7 @@ void print_identification(const identification& id, const identify_options& o) {
       id.missions, id.events, id.resyncs, id.theta);
   std::cout << fmt::format("visited {} of {} states; fewest visits {}",
                            g.num_states() - id.unvisited.size(), g.num_states(), id.min_visits());
-  if (id.min_visits())
-    std::cout << fmt::format(" (Hoeffding accuracy {:.4f} at confidence {})", id.worst_epsilon(),
-                             1.0 - id.alpha);
+  if (id.min_visits()) std::cout << " (" << accuracy_phrase(id) << ")";
   std::cout << '\n';
   const std::size_t need = hoeffding_visits(0.02, o.alpha);
   std::size_t below = 0;
@@ -45,10 +43,13 @@ void print_identification(const identification& id, const identify_options& o) {
   for (state_id q = 0; q < g.num_states(); ++q) order[q] = q;
   std::stable_sort(order.begin(), order.end(),
                    [&](state_id a, state_id b) { return id.visits[a] > id.visits[b]; });
-  std::cout << "\nvisits per state (most visited first), Hoeffding accuracy:\n";
+  std::cout << "\nvisits per state (most visited first), Hoeffding accuracy (none: too few visits "
+               "for a bound below 1):\n";
   for (state_id q : order) {
     if (id.visits[q] == 0) continue;
-    std::cout << fmt::format("  {:>8}  {:.4f}  {}\n", id.visits[q], id.epsilon[q], g.state_name(q));
+    std::cout << fmt::format("  {:>8}  {:>6}  {}\n", id.visits[q],
+                             id.epsilon[q] < 1.0 ? fmt::format("{:.4f}", id.epsilon[q]) : "none",
+                             g.state_name(q));
   }
   if (!id.unmodelled.empty()) {
     std::cout << fmt::format("\nunmodelled events ({}; counted into theta of their state):\n",

@@ -225,7 +225,10 @@ std::string adaptation_text(const nlohmann::json& j, bool states) {
     rows.push_back(
         {st.at("name").get<std::string>(), std::to_string(st.at("visits").get<std::uint64_t>()),
          std::to_string(st.at("recent_visits").get<std::size_t>()),
-         fmt::format("{:.3f}", st.at("accuracy").get<double>()), st.value("test", "design"),
+         st.at("accuracy").get<double>() < 1.0
+             ? fmt::format("{:.3f}", st.at("accuracy").get<double>())
+             : "none",
+         st.value("test", "design"),
          st.contains("reference_visits") && !st["reference_visits"].is_null()
              ? std::to_string(st["reference_visits"].get<std::size_t>())
              : "-",

@@ -58,4 +58,14 @@ std::string history_csv(const identification& id) {
   return out;
 }
 
+std::string accuracy_phrase(const identification& id) {
+  if (id.min_visits() == 0) return "";
+  const double eps = id.worst_epsilon();
+  if (eps >= 1.0)
+    return fmt::format(
+        "no Hoeffding accuracy at confidence {}: too few visits, the bound at {} is {:.4f}",
+        1.0 - id.alpha, id.min_visits(), eps);
+  return fmt::format("Hoeffding accuracy {:.4f} at confidence {}", eps, 1.0 - id.alpha);
+}
+
 }  // namespace musel

@@ -15,6 +15,11 @@ namespace musel {
 /// "per_state": [{"state", "visits", "unmodelled", "epsilon"}] (docs/cli.md).
 nlohmann::json identification_to_json(const identification& id, bool per_state = true);
 
+/// The accuracy at the fewest visits for a person: "Hoeffding accuracy 0.0412 at confidence
+/// 0.95", or, where the bound says nothing (above 1), "no Hoeffding accuracy at confidence
+/// 0.95: too few visits, the bound at 1 is 1.3581". Empty when a state was never visited.
+std::string accuracy_phrase(const identification& id);
+
 /// The histories as CSV: `state,event,visits,step,estimate` (Figure 4 of the paper).
 std::string history_csv(const identification& id);
 

@@ -474,9 +474,7 @@ std::string identification_summary(const identification& id, std::uint64_t seed)
       "visits {}",
       id.missions, seed, id.events, id.plant.num_states() - id.unvisited.size(),
       id.plant.num_states(), id.min_visits());
-  if (id.min_visits())
-    s += fmt::format(" (Hoeffding accuracy {:.4f} at confidence {})", id.worst_epsilon(),
-                     1.0 - id.alpha);
+  if (id.min_visits()) s += " (" + accuracy_phrase(id) + ")";
   s += fmt::format(
       "; {} visited states below the {} visits that give accuracy 0.02; {} "
       "unmodelled events; {} transitions of visited states never observed",
@@ -810,6 +808,22 @@ std::string adaptation_report_section(const paper_result& r, const adaptation_ex
   return md;
 }
 
+// Why the published column of Table II is on another scale (the same words in both outputs).
+std::string published_scale_note(const paper_result& r) {
+  const auto& mu = r.optimal_rule.iterations;
+  const double ratio = mu.empty() ? 0.0 : mu.back().mu_initial / published_table2.back();
+  return fmt::format(
+      "The published column is the paper's, for its own model: its plant, χ and costs were in "
+      "its lost figures. This run's μ is about {:.1f} times the published one because the "
+      "model differs, not the method: the plant of {} states written in plant.yaml with its χ, "
+      "and costs identified from the simulator with θ = {}. μ(q) is the expected sum of χ over "
+      "the states a mission visits before it ends (with chance θ at each event), so with θ = "
+      "{} it adds up about {:.0f} events' worth of χ: its scale belongs to the model. What "
+      "carries over is the shape: the large first step, convergence within a few evaluations, "
+      "and the optimum's μ above every other supervisor's.",
+      ratio, r.plant_states, r.id.theta, r.id.theta, 1.0 / r.id.theta);
+}
+
 std::string build_report(const paper_result& r, const paper_options& o, bool figures_drawn,
                          const std::vector<std::string>& figure_notes) {
   std::string md;
@@ -847,10 +861,10 @@ std::string build_report(const paper_result& r, const paper_options& o, bool fig
   md += md_table(table2_header(), table2_rows(r)) + "\n";
   md += fmt::format(
       "The paper's rule converged: {} ({} evaluations); the exact optimum (policy iteration): "
-      "{} ({} evaluations, certificate {:.3g}). Data: [table2.csv](table2.csv).\n\n",
+      "{} ({} evaluations, certificate {:.3g}). Data: [table2.csv](table2.csv).\n\n{}\n\n",
       r.paper_rule.converged ? "yes" : "no", r.paper_rule.iterations.size(),
       r.optimal_rule.converged ? "yes" : "no", r.optimal_rule.iterations.size(),
-      r.optimal_rule.certificate);
+      r.optimal_rule.certificate, published_scale_note(r));
 
   md += fmt::format("## Table III: {} missions under each supervisor\n\n", r.ev.missions);
   md += md_table(table3_header(r.ev, r.supervisors), table3_rows(r.supervisors)) + "\n";
@@ -990,7 +1004,8 @@ std::string paper_tables_text(const paper_result& r) {
                    r.plant_states, r.plant_transitions, r.plant_events, r.controllable_events);
   s += "identification: " + identification_summary(r.id, r.identify_seed) + "\n\n";
   s += "Table II: μ^k at the initial state by iteration\n";
-  s += text_table(table2_header(), table2_rows(r)) + "\n";
+  s += text_table(table2_header(), table2_rows(r));
+  s += published_scale_note(r) + "\n\n";
   s +=
       fmt::format("Table III: {} missions per supervisor (common random numbers)\n", r.ev.missions);
   s += text_table(table3_header(r.ev, r.supervisors), table3_rows(r.supervisors)) + "\n";
