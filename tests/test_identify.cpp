@@ -297,17 +297,39 @@ TEST(TraceFile, WrittenAsMissionsFinishAndWholeAtTheEnd) {
   const auto dir = fixtures::scratch_dir();
   const auto file = dir / "run.txt";
   const auto partial = dir / "run.txt.partial";
-  trace_file_writer w(file, "# robot 7\n");
-  w.add(mission_trace{{"start_mission", "search"}, 0});
-  EXPECT_FALSE(std::filesystem::exists(file));  // never a half-written FILE
-  EXPECT_EQ(fixtures::read_file(partial), "# robot 7\nstart_mission search\n");
-  w.add(mission_trace{{"start_mission", "return_to_base"}, 0});
-  w.finish();
+  {
+    trace_file_writer w(file, "# robot 7, missions 0..9 asked for\n");
+    w.add(mission_trace{{"start_mission", "search"}, 0});
+    w.flush();
+    EXPECT_FALSE(std::filesystem::exists(file));  // never a half-written FILE
+    EXPECT_EQ(fixtures::read_file(partial),
+              "# robot 7, missions 0..9 asked for\nstart_mission search\n");
+    w.add(mission_trace{{"start_mission", "return_to_base"}, 0}, "mission 1 was cut short");
+    EXPECT_EQ(w.missions(), 2u);
+    w.finish("# robot 7, missions 0..1 (2 of the 10 asked for)\n");
+  }
   EXPECT_FALSE(std::filesystem::exists(partial));
+  EXPECT_EQ(fixtures::read_file(file),
+            "# robot 7, missions 0..1 (2 of the 10 asked for)\nstart_mission search\n"
+            "# mission 1 was cut short\nstart_mission return_to_base\n");
   const auto back = read_traces(file);
   ASSERT_EQ(back.size(), 2u);
   EXPECT_EQ(back[1].events, (std::vector<std::string>{"start_mission", "return_to_base"}));
-  EXPECT_EQ(back[1].line, 3);
+  EXPECT_EQ(back[1].line, 4);
+
+  // A run that throws before finish(): FILE.partial keeps every mission, and says it stopped.
+  const auto cut = dir / "cut.txt";
+  try {
+    trace_file_writer w(cut, "# robot 8\n");
+    w.add(mission_trace{{"start_mission"}, 0});
+    throw std::runtime_error("the DCM is gone");
+  } catch (const std::runtime_error&) {
+  }
+  EXPECT_FALSE(std::filesystem::exists(cut));
+  EXPECT_EQ(fixtures::read_file(dir / "cut.txt.partial"),
+            "# robot 8\nstart_mission\n# interrupted: 1 mission above; the run stopped before "
+            "its end\n");
+  EXPECT_THROW(trace_file_writer(dir / "no-such-dir" / "t.txt", ""), std::runtime_error);
 
   trace_file_writer none(std::nullopt, "# nothing\n");  // no file: writes nothing, never fails
   none.add(mission_trace{{"search"}, 0});

@@ -57,10 +57,14 @@ void run_robot(const robot_args& a) {
   const arena_scenario world = read_arena_scenario(a.scenario_file);
   const arena_runner runner(world);
 
-  trace_file_writer trace(
-      a.trace, fmt::format("# musel robot: arena {}, seed {}, missions {}..{}, DCM {}:{}\n",
-                           a.scenario_file.generic_string(), a.seed, a.first_mission,
-                           a.first_mission + a.missions - 1, host, port));
+  // The header names the missions asked for while the run goes, the ones that ran at its end.
+  auto header = [&](const std::string& range) {
+    return fmt::format("# musel robot: arena {}, seed {}, {}, DCM {}:{}\n",
+                       a.scenario_file.generic_string(), a.seed, range, host, port);
+  };
+  trace_file_writer trace(a.trace, header(fmt::format("missions {}..{} asked for", a.first_mission,
+                                                      a.first_mission + a.missions - 1)));
+  std::optional<std::size_t> last_mission;
   nlohmann::json missions = nlohmann::json::array();
   std::size_t counts[4] = {0, 0, 0, 0};
   std::size_t errors = 0;
@@ -82,7 +86,9 @@ void run_robot(const robot_args& a) {
   ro.on_notice = [&](const std::string& line) { std::cerr << "musel robot: " << line << '\n'; };
   ro.on_mission = [&](const arena_mission& m) {
     errors += m.dcm_errors;
-    trace.add(mission_trace{m.events, 0});
+    trace.add(mission_trace{m.events, 0},
+              m.dcm_lost ? fmt::format("mission {} was cut short: the DCM was lost", m.index) : "");
+    last_mission = m.index;
     if (!m.dcm_lost) ++counts[static_cast<std::size_t>(m.outcome)];
     if (!a.common.quiet && !a.common.json)
       std::cout << fmt::format(
@@ -118,7 +124,10 @@ void run_robot(const robot_args& a) {
     if (ro.trajectory_of && m.index == *ro.trajectory_of) snap = m;
   const std::size_t lost_dcm = run.dcm_losses, reconnects = run.reconnects;
   const bool gave_up = run.dcm_gone;
-  trace.finish();
+  trace.finish(header(last_mission
+                          ? fmt::format("missions {}..{} ({} of the {} asked for)", a.first_mission,
+                                        *last_mission, trace.missions(), a.missions)
+                          : fmt::format("no mission ran of the {} asked for", a.missions)));
   if (snap && a.snapshot) write_snapshot_png(world, *snap, *a.snapshot);
 
   if (a.common.json) {

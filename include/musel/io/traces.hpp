@@ -1,9 +1,12 @@
 #pragma once
 /// Trace files (docs/identify.md): one mission per line, event names separated by blanks,
 /// `#` to the end of a line is a comment.
+#include <condition_variable>
 #include <filesystem>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "musel/identify/traces.hpp"
@@ -22,27 +25,51 @@ std::vector<mission_trace> read_traces(const std::filesystem::path& file);
 /// Trace text of the given missions (the inverse of parse_traces, without comments).
 std::string to_trace_text(const std::vector<mission_trace>& traces);
 
-/// A trace file written as missions finish: the text so far goes to FILE.partial after every
-/// mission and FILE is written (atomically) by finish(), so a run that dies leaves its
-/// finished missions and never a half-written FILE. Without a file it writes nothing.
+/// A trace file written as missions finish: each mission's line is appended to FILE.partial
+/// and fdatasync'ed by a thread of the writer's (constant work per mission, whatever ran
+/// before, and the run does not wait for the disk: lines that arrive during a sync go out
+/// together with the next one), and FILE is written
+/// (atomically) by finish(), so a run that dies leaves its finished missions and never a
+/// half-written FILE. A writer destroyed before finish() (the run threw) ends FILE.partial
+/// with a comment saying so. Without a file it writes nothing.
 ///
 ///     trace_file_writer w("run.txt", "# my robot, seed 7\n");
 ///     w.add(mission_trace{{"start_mission", "search"}});
-///     w.finish();
+///     w.finish("# my robot, seed 7, 1 mission\n");
 class trace_file_writer {
  public:
-  /// `header` (comment lines, each ending in a newline) starts the file.
+  /// `header` (comment lines, each ending in a newline) starts FILE.partial. Throws
+  /// std::runtime_error when FILE.partial cannot be created.
   trace_file_writer(std::optional<std::filesystem::path> file, std::string header);
-  /// Appends one mission's line and rewrites FILE.partial. Throws std::runtime_error on I/O
-  /// failure.
-  void add(const mission_trace& mission);
-  /// Writes FILE and removes FILE.partial.
-  void finish();
+  ~trace_file_writer();
+  trace_file_writer(const trace_file_writer&) = delete;
+  trace_file_writer& operator=(const trace_file_writer&) = delete;
+  /// Appends one mission's line, after `note` as a comment line when not empty (a mission cut
+  /// short, say). Throws std::runtime_error on I/O failure.
+  void add(const mission_trace& mission, const std::string& note = "");
+  /// Writes FILE, with `header` in place of the first one when given (the real range of
+  /// missions, known only now), and removes FILE.partial.
+  void finish(std::optional<std::string> header = std::nullopt);
+  /// Waits until every line added so far is on disk. Throws std::runtime_error when it
+  /// could not be written.
+  void flush();
+  std::size_t missions() const noexcept { return missions_; }
 
  private:
-  void flush() const;
+  void append(const std::string& text);  // queued for the syncer; rethrows its error
+  void sync_loop();
   std::optional<std::filesystem::path> file_;
-  std::string text_;
+  std::string header_;
+  std::string body_;
+  std::size_t missions_ = 0;
+  int fd_ = -1;
+  bool finished_ = false;
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::string queue_;
+  bool busy_ = false, stopping_ = false;
+  std::string error_;
+  std::thread syncer_;
 };
 
 }  // namespace musel
