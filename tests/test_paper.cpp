@@ -76,6 +76,31 @@ TEST(Paper, TheSameSeedGivesTheSameReportAndFiles) {
   EXPECT_EQ(read_file(dir_a / "report.md"), a.report);
 }
 
+TEST(Paper, ARunRemovesWhatThePreviousRunWroteAndNothingElse) {
+  // The previous run's manifest lists an Enki file this run does not write, a file outside
+  // the folder and a folder; a file of the user's is not in it.
+  const fs::path dir = scratch_dir() / "out";
+  fs::create_directories(dir / "enki-supervisors");
+  for (const char* f : {"enki-table3.csv", "enki-supervisors/S1.json", "mine.txt"})
+    std::ofstream(dir / f) << "old\n";
+  std::ofstream(dir.parent_path() / "outside.txt") << "keep\n";
+  std::ofstream(dir / "manifest.txt")
+      << "# an older run\nreport.md\nenki-table3.csv\nenki-supervisors/S1.json\n../outside.txt\n"
+         "enki-supervisors\n";
+  paper_options o = options_for(2004, dir);
+  o.adaptation = false;
+  const paper_result r = run_paper(o);
+  EXPECT_FALSE(fs::exists(dir / "enki-table3.csv"));
+  EXPECT_FALSE(fs::exists(dir / "enki-supervisors"));  // left empty: removed
+  EXPECT_TRUE(fs::exists(dir / "mine.txt"));
+  EXPECT_TRUE(fs::exists(dir.parent_path() / "outside.txt"));
+  const std::string manifest = read_file(dir / "manifest.txt");
+  EXPECT_NE(manifest.find("\nreport.md\n"), std::string::npos);
+  EXPECT_NE(manifest.find("\ntable2.csv\n"), std::string::npos);
+  EXPECT_EQ(manifest.find("enki-"), std::string::npos);
+  EXPECT_NE(std::find(r.files.begin(), r.files.end(), "manifest.txt"), r.files.end());
+}
+
 TEST(Paper, WritesEveryFileAndTheReportLinksThem) {
   const fs::path dir = scratch_dir();
   const paper_result r = run_paper(options_for(2004, dir));

@@ -2,6 +2,8 @@
 #include "musel/robot/report/paper.hpp"
 
 #include <fmt/format.h>
+#include <fstream>
+#include <set>
 
 #include <algorithm>
 #include <chrono>
@@ -1054,6 +1056,47 @@ std::string paper_tables_text(const paper_result& r) {
   return s;
 }
 
+namespace {
+
+// The files a run wrote, listed in OUT/manifest.txt, so that the next run into OUT removes
+// what it did not write again (an Enki file after a run without --engine enki), and nothing
+// else: a name is removed only if the previous manifest lists it, it is a plain relative
+// name inside OUT, and it is a regular file (or a folder it leaves empty).
+constexpr std::string_view paper_manifest = "manifest.txt";
+
+void remove_stale_files(const std::filesystem::path& out, const std::vector<std::string>& files,
+                        std::vector<std::string>& warnings) {
+  namespace fs = std::filesystem;
+  const fs::path manifest = out / paper_manifest;
+  std::vector<std::string> previous;
+  if (std::ifstream in(manifest); in)
+    for (std::string line; std::getline(in, line);)
+      if (!line.empty() && line.front() != '#') previous.push_back(line);
+  const std::set<std::string> now(files.begin(), files.end());
+  std::set<fs::path> folders;
+  for (const std::string& name : previous) {
+    const fs::path rel = fs::path(name).lexically_normal();
+    const bool inside = !rel.empty() && rel.is_relative() && *rel.begin() != "..";
+    if (!inside || now.count(rel.generic_string())) continue;
+    std::error_code ec;
+    if (!fs::is_regular_file(fs::symlink_status(out / rel, ec))) continue;
+    if (!fs::remove(out / rel, ec) && ec)
+      warnings.push_back(fmt::format("could not remove {} of the previous run: {}",
+                                     (out / rel).string(), ec.message()));
+    if (rel.has_parent_path()) folders.insert(rel.parent_path());
+  }
+  for (const fs::path& f : folders) {
+    std::error_code ec;
+    if (fs::is_directory(out / f, ec) && fs::is_empty(out / f, ec)) fs::remove(out / f, ec);
+  }
+  std::string text =
+      "# The files musel paper wrote here; its next run removes those it does not write again.\n";
+  for (const std::string& f : files) text += f + "\n";
+  write_file_atomically(manifest, text);
+}
+
+}  // namespace
+
 paper_result run_paper(const paper_options& o) {
   const auto t_all = clock_type::now();
   std::mutex progress_mutex;
@@ -1340,6 +1383,8 @@ paper_result run_paper(const paper_options& o) {
   if (!o.out.empty()) {
     write_file_atomically(o.out / "report.md", r.report);
     r.files.insert(r.files.begin(), "report.md");
+    r.files.push_back(std::string(paper_manifest));
+    remove_stale_files(o.out, r.files, r.warnings);
   }
   return r;
 }
