@@ -431,3 +431,43 @@ TEST(Compose, LargeProductMatchesInterleavingCount) {
     }
   }
 }
+
+TEST(Compose, AStateLimitStopsTheProductAndSaysHowFarItGot) {
+  // The 90000-state product of two 300-cycles, limited to 50000 states: the search is
+  // breadth-first, so when state 50000 is found the explored ones are those with fewer
+  // successors found than that.
+  auto t = table_of({{"x", true}, {"y", false}});
+  auto cycle = [&](event_id e) {
+    automaton_builder b(t);
+    for (int i = 0; i < 300; ++i) b.add_state();
+    for (state_id i = 0; i < 300; ++i) b.add_transition(i, e, (i + 1) % 300);
+    b.set_initial(0);
+    return std::move(b).build();
+  };
+  automaton g1 = cycle(0), g2 = cycle(1);
+  compose_options o;
+  o.max_states = 50000;
+  std::vector<std::pair<std::size_t, std::size_t>> progress;
+  o.on_progress = [&](std::size_t explored, std::size_t found) {
+    progress.emplace_back(explored, found);
+  };
+  try {
+    compose({&g1, &g2}, o);
+    FAIL() << "no limit error";
+  } catch (const compose_limit_error& e) {
+    EXPECT_EQ(e.limit, 50000u);
+    EXPECT_EQ(e.found, 50000u);
+    EXPECT_LT(e.explored, e.found);
+    EXPECT_GT(e.explored, 40000u);  // a BFS of the grid: the frontier is a diagonal of ≤ 600
+    EXPECT_NE(std::string(e.what()).find("more than 50000 states"), std::string::npos);
+  }
+  // Within the limit the product is whole, and progress came every 65536 states explored.
+  o.max_states = 90000;
+  progress.clear();
+  EXPECT_EQ(compose({&g1, &g2}, o).plant.num_states(), 90000u);
+  ASSERT_EQ(progress.size(), 1u);
+  EXPECT_EQ(progress[0].first, 65536u);
+  EXPECT_GE(progress[0].second, 65536u);
+  // What a state costs: 2 parts, 2 transitions each, no names: 8 + 33 + 16 = 57 bytes.
+  EXPECT_EQ(bytes_per_state(2, 2.0, false), 57u);
+}

@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 #include <algorithm>
+#include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <string_view>
 #include <unordered_map>
@@ -148,6 +150,10 @@ struct explorer {
   static constexpr std::size_t probe_ahead = lookahead / 2;
 
   std::size_t n = 0;
+  std::size_t max_states = 0;    // compose_options::max_states (0: none)
+  std::size_t limit = no_state;  // the states a product may have
+  std::size_t explored = 0;      // states whose successors are all known
+  std::function<void(std::size_t, std::size_t)> on_progress;
   std::vector<component> comps;
   std::vector<std::uint32_t> need;  // per result event: how many parts have it in their alphabet
 
@@ -208,7 +214,10 @@ struct explorer {
   state_id add_state(const state_id* t) {
     const std::size_t nn = arity<Fixed>();
     const std::size_t count = chi.size();
-    if (count >= no_state) throw model_error("composition: more than 2^32 - 2 states");
+    if (count >= limit) {
+      if (max_states) throw compose_limit_error(max_states, explored, count);
+      throw model_error("composition: more than 2^32 - 2 states");
+    }
     if (origin.size() + nn > origin.capacity()) grow(origin, origin.size() + nn);
     for (std::size_t i = 0; i < nn; ++i) origin.push_back(t[i]);
     double x = 0.0;
@@ -348,8 +357,11 @@ struct explorer {
     for (std::size_t s = 0; s < chi.size(); ++s) {
       while (expanded < chi.size() && expanded <= s + lookahead) expand<Fixed>(expanded++);
       if (s + probe_ahead < expanded) prefetch_origin<Fixed>(s + probe_ahead);
+      explored = s;
       resolve<Fixed>(s);
+      if ((s & 0xffff) == 0xffff && on_progress) on_progress(s + 1, chi.size());
     }
+    explored = chi.size();
   }
 };
 
@@ -366,6 +378,9 @@ composition compose(std::span<const automaton* const> parts, const compose_optio
 
   explorer x;
   x.n = n;
+  x.max_states = options.max_states;
+  x.limit = options.max_states ? std::min<std::size_t>(options.max_states, no_state) : no_state;
+  x.on_progress = options.on_progress;
   x.comps.resize(n);
   x.need.assign(num_events, 0);
   std::vector<unsigned char> alphabet(num_events, 0);
@@ -460,6 +475,25 @@ composition compose(std::span<const automaton* const> parts, const compose_optio
   result.origin = std::move(x.origin);
   result.plant = automaton::from_parts(std::move(out));
   return result;
+}
+
+compose_limit_error::compose_limit_error(std::size_t limit_, std::size_t explored_,
+                                         std::size_t found_)
+    : model_error(fmt::format(
+          "the composition has more than {} states (the limit, --max-states): it stopped "
+          "after exploring {} of the {} states found so far; compose fewer or smaller parts, "
+          "or raise --max-states if the memory allows",
+          limit_, explored_, found_)),
+      limit(limit_),
+      explored(explored_),
+      found(found_) {}
+
+std::size_t bytes_per_state(std::size_t arity, double mean_out_degree, bool named) {
+  // tuple, χ, mark, offset, ~2 hash slots (the table is kept at most half full), transitions
+  const double bytes = 4.0 * static_cast<double>(arity) + 8 + 1 + 8 + 16 +
+                       sizeof(transition) * std::max(mean_out_degree, 1.0) +
+                       (named ? 32.0 + 8.0 * static_cast<double>(arity) : 0.0);
+  return static_cast<std::size_t>(std::ceil(bytes));
 }
 
 composition compose(std::initializer_list<const automaton*> parts, const compose_options& options) {

@@ -130,7 +130,7 @@ model read_model(const std::filesystem::path& file) {
                  fmt::format("unknown model format '{}' (known: .yaml, .yml, .json, .gen)", ext)});
 }
 
-automaton build_plant(const model& m) {
+automaton build_plant(const model& m, const compose_options& options) {
   if (m.components.empty()) throw model_error("the model has no automata");
   std::vector<const automaton*> parts;
   for (const automaton& a : m.components) parts.push_back(&a);
@@ -143,7 +143,7 @@ automaton build_plant(const model& m) {
     origin.resize(plant.num_states());
     for (state_id s = 0; s < plant.num_states(); ++s) origin[s] = s;
   } else {
-    composition c = compose(std::span<const automaton* const>(parts));
+    composition c = compose(std::span<const automaton* const>(parts), options);
     plant = std::move(c.plant);
     origin = std::move(c.origin);
     std::vector<std::string> names;

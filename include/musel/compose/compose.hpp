@@ -1,9 +1,11 @@
 #pragma once
 /// N-ary synchronous composition G1 ‖ … ‖ Gn, built on the fly from the initial state.
+#include <functional>
 #include <span>
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
+#include "musel/error.hpp"
 
 namespace musel {
 
@@ -12,7 +14,25 @@ struct compose_options {
   /// Off for very large products, where names would cost more than the automaton.
   bool name_states = true;
   std::string separator = "|";
+  /// Stop with a compose_limit_error once the product would have more states than this
+  /// (0: no limit but the 2^32 − 2 of a state_id). bytes_per_state() says what one costs.
+  std::size_t max_states = 0;
+  /// Called every 65536 states explored, with the states explored and found so far (for
+  /// progress on a terminal).
+  std::function<void(std::size_t explored, std::size_t found)> on_progress;
 };
+
+/// The product passed compose_options::max_states: how far it got.
+class compose_limit_error : public model_error {
+ public:
+  compose_limit_error(std::size_t limit, std::size_t explored, std::size_t found);
+  std::size_t limit, explored, found;
+};
+
+/// What one state of a product of `arity` parts costs in memory while it is composed, about
+/// (its tuple, χ, mark, row offset, hash slot, out-degree transitions and, with names, its
+/// name): the basis of a --max-states default from the memory a machine has.
+std::size_t bytes_per_state(std::size_t arity, double mean_out_degree, bool named);
 
 /// The product and, for every result state, the tuple of component states it came from.
 struct composition {

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
+#include "musel/compose/compose.hpp"
 #include "musel/error.hpp"
 
 namespace musel {
@@ -44,7 +45,7 @@ model parse_model_yaml(const std::string& text, const std::string& source);
 /// The plant of a model: the single component, or the composition of all components, with
 /// χ overrides and the model's costs applied. Throws model_error (or parse_error located in
 /// the model file) for overrides or costs that name no state or event.
-automaton build_plant(const model& m);
+automaton build_plant(const model& m, const compose_options& options = {});
 
 /// Reads a costs CSV (`state,event,cost`, header optional, `#` comments) into entries.
 std::vector<cost_entry> read_costs_csv(const std::filesystem::path& file);
