@@ -363,6 +363,32 @@ TEST(Measure, WarmStartReducesIterations) {
             "warm start has 3 values for 5000 states");
 }
 
+TEST(Measure, TheIterativeSolversReportEachIterationAndCanBeStopped) {
+  const automaton g = random_chain(5000, 10, 0.90, 0.99, 0.0, 29);
+  for (auto m : {solver_method::gauss_seidel, solver_method::bicgstab}) {
+    measure_options o;
+    o.method = m;
+    o.tolerance = 1e-10;
+    std::vector<std::size_t> seen;
+    std::vector<double> estimates;
+    o.on_iteration = [&](std::size_t it, double estimate) {
+      seen.push_back(it);
+      estimates.push_back(estimate);
+    };
+    const measure_result r = measure(g, o);
+    ASSERT_EQ(r.report.status, solve_status::converged);
+    ASSERT_GE(seen.size(), 2u) << to_string(m);
+    EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end())) << to_string(m);
+    EXPECT_LE(seen.back(), r.report.iterations) << to_string(m);
+    EXPECT_LT(estimates.back(), estimates.front()) << to_string(m);  // it converges
+    // A callback that throws stops the solve there.
+    o.on_iteration = [](std::size_t it, double) {
+      if (it >= 3) throw std::runtime_error("interrupted");
+    };
+    EXPECT_THROW(measure(g, o), std::runtime_error) << to_string(m);
+  }
+}
+
 TEST(Measure, TauNearOneIsIllConditioned) {
   const double loop = 1.0 - 1e-7;
   const automaton g = make_plant({{"s", 0.5}}, {{"s", "a", "s", loop}});

@@ -852,6 +852,7 @@ void gauss_seidel(const pi_matrix& m, std::span<const double> chi, kernels& k,
       break;
     }
     previous = delta;
+    if (o.on_iteration) o.on_iteration(rep.iterations + sweeps, factor * delta);
   }
   rep.iterations += sweeps;
   if (!fresh_certificate) cert = k.certify(x.data(), nullptr);
@@ -962,6 +963,7 @@ void bicgstab(const automaton& g, const pi_matrix& m, std::span<const double> ch
     if (!std::isfinite(rnorm)) {
       break;
     }
+    if (o.on_iteration) o.on_iteration(it, rnorm / std::max(1.0 - m.tau, eps));
     if (rnorm <= target) {
       if (look()) return done();
       rho_new = k.dot(rhat.data(), r.data());  // continue from the accurate residual

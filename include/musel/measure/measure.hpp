@@ -1,6 +1,7 @@
 #pragma once
 /// The signed language measure μ = (I − Π)⁻¹ χ (docs/theory.md §2).
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -38,6 +39,10 @@ struct measure_options {
   std::size_t direct_limit = 500;
   /// Initial guess for the iterative solvers (empty: χ). Used to warm-start synthesis.
   std::span<const double> warm_start = {};
+  /// Called after every sweep or iteration of the iterative solvers with the iterations so
+  /// far and an estimate of the error (not the certified bound): for progress on a terminal,
+  /// and to stop, by throwing (the exception leaves measure as it is).
+  std::function<void(std::size_t iterations, double error_estimate)> on_iteration;
 };
 
 /// What a solve did. `error_bound` is a certified bound on ‖μ − μ̂‖∞ for every method:
