@@ -38,7 +38,8 @@ find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
 # zlib: the crc32 of the DCM's journal records (src/dcm/journal.cpp).
 find_package(ZLIB REQUIRED)
-# OpenSSL (Debian: libssl-dev): SHA-256 and constant-time comparison of the DCM's tokens.
+# OpenSSL (Debian: libssl-dev): SHA-256 and constant-time comparison of the DCM's tokens, and
+# TLS for its connections (Asio's SSL).
 find_package(OpenSSL REQUIRED)
 find_package(OpenMP)
 # Standalone Asio (Debian: libasio-dev), header-only, for the DCM's TCP server and client.
@@ -59,7 +60,7 @@ target_include_directories(musel SYSTEM PRIVATE ${ASIO_INCLUDE_DIR})
 target_compile_definitions(musel PRIVATE ASIO_STANDALONE ASIO_NO_DEPRECATED)
 # nlohmann_json is public: the encoders' headers return JSON values (json_fwd.hpp).
 target_link_libraries(musel PUBLIC Threads::Threads nlohmann_json::nlohmann_json
-                            PRIVATE Eigen3::Eigen yaml-cpp fmt::fmt ZLIB::ZLIB OpenSSL::Crypto)
+                            PRIVATE Eigen3::Eigen yaml-cpp fmt::fmt ZLIB::ZLIB OpenSSL::SSL OpenSSL::Crypto)
 # OpenMP is optional: with it the solvers use both cores; without, they run on one.
 if(OpenMP_CXX_FOUND)
   target_link_libraries(musel PRIVATE OpenMP::OpenMP_CXX)

@@ -40,6 +40,7 @@ set(MUSEL_SOURCES
   src/dcm/learner.cpp
   src/dcm/journal.cpp
   src/dcm/auth.cpp
+  src/dcm/tls.cpp
   src/dcm/dcm_policy.cpp
 )
 

@@ -9,6 +9,7 @@
 #include <ctime>
 #include <functional>
 #include <iostream>
+#include <variant>
 
 #include "commands.hpp"
 #include "common.hpp"
@@ -21,25 +22,41 @@
 namespace musel::cli {
 
 namespace {
-// The server's log on stderr: "musel serve: ..." lines, or one JSON object a line.
-std::function<void(std::string_view)> server_log(const std::string& format) {
-  if (format == "json")
-    return [](std::string_view line) {
-      const auto now = std::chrono::system_clock::now();
-      const auto ms =
-          std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()) % 1000;
-      std::cerr << nlohmann::ordered_json{{"time",
-                                           fmt::format(
-                                               "{:%Y-%m-%dT%H:%M:%S}.{:03}Z",
-                                               fmt::gmtime(
-                                                   std::chrono::system_clock::to_time_t(now)),
-                                               ms.count())},
-                                          {"source", "musel serve"},
-                                          {"message", line}}
-                       .dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace)
-                << '\n';
-    };
-  return [](std::string_view line) { std::cerr << "musel serve: " << line << '\n'; };
+std::string utc_now() {
+  const auto now = std::chrono::system_clock::now();
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()) % 1000;
+  return fmt::format("{:%Y-%m-%dT%H:%M:%S}.{:03}Z",
+                     fmt::gmtime(std::chrono::system_clock::to_time_t(now)), ms.count());
+}
+
+// The server's log on stderr: "musel serve: ..." lines, or one JSON object a line with the
+// record's fields (docs/cli.md, "--log-format json").
+void write_log(bool json, const dcm_log_record& r) {
+  if (!json) {
+    std::cerr << "musel serve: " << r.message << '\n';
+    return;
+  }
+  nlohmann::ordered_json j;
+  j["ts"] = utc_now();
+  j["level"] = r.level;
+  j["source"] = "musel serve";
+  j["event"] = r.event;
+  j["session"] = r.session ? nlohmann::ordered_json(r.session) : nlohmann::ordered_json(nullptr);
+  j["peer"] = r.peer.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(r.peer);
+  j["message"] = r.message;
+  for (const dcm_log_field& f : r.fields)
+    std::visit([&](const auto& v) { j[f.name] = v; }, f.value);
+  std::cerr << j.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) << '\n';
+}
+
+// A line of the server's own (not a session's): the adaptation's, a signal.
+std::function<void(std::string_view)> server_log(const std::string& format,
+                                                 std::string_view event) {
+  const bool json = format == "json";
+  return [json, event](std::string_view line) {
+    write_log(json, dcm_log_record{"info", event, 0, "", line, {}});
+  };
 }
 
 struct serve_args {
@@ -65,6 +82,9 @@ struct serve_args {
   std::optional<std::filesystem::path> auth;
   std::optional<std::filesystem::path> supervisors;
   std::size_t max_supervisor_bytes = std::size_t{64} << 20;
+  std::optional<std::filesystem::path> tls_cert;
+  std::optional<std::filesystem::path> tls_key;
+  std::optional<std::filesystem::path> tls_client_ca;
   common_options common;
 };
 
@@ -103,7 +123,7 @@ void run_serve(const serve_args& a) {
   if (a.adapt) {
     adaptation_options ao = a.adaptation;
     ao.synthesis.rule = parse_synthesis_rule(a.rule);
-    if (!quiet) ao.log = server_log(a.log_format);
+    if (!quiet) ao.log = server_log(a.log_format, "adaptation");
     config.adapt = std::move(ao);
   }
   if (a.state_dir) config.state_dir = *a.state_dir;
@@ -127,7 +147,20 @@ void run_serve(const serve_args& a) {
     o.auth = std::make_shared<const dcm_auth>(dcm_auth::read(*a.auth, &warnings));
     for (const std::string& w : warnings) warn(a.common, w);
   }
-  if (!a.common.quiet) o.log = server_log(a.log_format);
+  if (a.tls_cert || a.tls_key || a.tls_client_ca) {
+    if (!a.tls_cert || !a.tls_key)
+      throw usage_error(a.tls_cert ? "--tls-cert needs --tls-key FILE"
+                                   : "--tls-key and --tls-client-ca need --tls-cert FILE and "
+                                     "--tls-key FILE");
+    o.tls.cert_file = *a.tls_cert;
+    o.tls.key_file = *a.tls_key;
+    if (a.tls_client_ca) o.tls.client_ca_file = *a.tls_client_ca;
+  }
+  if (!a.common.quiet) {
+    const bool json = a.log_format == "json";
+    o.log_record = [json](const dcm_log_record& r) { write_log(json, r); };
+  }
+  const auto signal_log = server_log(a.log_format, "shutdown");
 
   std::string supervisor_name = config.supervisor_name;
   if (a.check) {
@@ -138,15 +171,19 @@ void run_serve(const serve_args& a) {
     dcm checked(std::move(config));
     std::cout << fmt::format(
                      "musel serve --check: the configuration is valid (model {}, {} states, "
-                     "supervisor {}, decide {}{}{}); it would listen on {}:{}",
+                     "supervisor {}, decide {}{}{}{}); it would listen on {}:{}",
                      checked.model_name(), checked.plant().num_states(),
                      supervisor_name.empty() ? "none" : supervisor_name,
                      to_string(checked.decide()), checked.adaptive() ? ", adapting" : "",
-                     o.auth ? fmt::format(", {} tokens", o.auth->size()) : std::string(), o.host,
-                     o.port)
+                     o.auth ? fmt::format(", {} tokens", o.auth->size()) : std::string(),
+                     o.tls.enabled()
+                         ? o.tls.client_ca_file.empty() ? ", TLS" : ", TLS with client certificates"
+                         : "",
+                     o.host, o.port)
               << std::endl;
     return;
   }
+  const bool tls = o.tls.enabled();
   dcm_server server(std::move(config), std::move(o));
   server.start();
   const std::string name = supervisor_name.empty() ? "none" : supervisor_name;
@@ -159,12 +196,14 @@ void run_serve(const serve_args& a) {
                      {"decide", to_string(server.model().decide())},
                      {"convention", to_string(server.model().conv())},
                      {"adapt", server.model().adaptive()},
+                     {"tls", tls},
                      {"generation", server.model().generation()}};
     std::cout << j.dump() << std::endl;  // one line, flushed: scripts read the port from it
   } else {
     std::cout << fmt::format(
-                     "musel serve: listening on {}:{} (model {}, supervisor {}, decide {}{})",
-                     server.host(), server.port(), server.model().model_name(),
+                     "musel serve: listening on {}:{}{} (model {}, supervisor {}, decide {}{})",
+                     server.host(), server.port(), tls ? " with TLS" : "",
+                     server.model().model_name(),
                      server.model().generation() > 1 ? server.model().supervisor_name() : name,
                      to_string(server.model().decide()),
                      server.model().adaptive()
@@ -178,8 +217,7 @@ void run_serve(const serve_args& a) {
     siginfo_t info;
     const int sig = sigtimedwait(&signals, &info, &tick);
     if (sig == SIGINT || sig == SIGTERM) {
-      if (!a.common.quiet)
-        std::cerr << "musel serve: " << (sig == SIGINT ? "SIGINT" : "SIGTERM") << ": stopping\n";
+      if (!a.common.quiet) signal_log(sig == SIGINT ? "SIGINT: stopping" : "SIGTERM: stopping");
       server.stop();
       break;
     }
@@ -231,11 +269,17 @@ void register_serve(CLI::App& app) {
   cmd->add_option("--auth", a->auth,
                   "Tokens and roles (docs/deployment.md): sessions must present one; needed to "
                   "listen on anything but loopback");
+  cmd->add_option("--tls-cert", a->tls_cert,
+                  "Serve TLS: the server's certificate (PEM, chain after it); needs --tls-key");
+  cmd->add_option("--tls-key", a->tls_key, "The private key (PEM) of --tls-cert");
+  cmd->add_option("--tls-client-ca", a->tls_client_ca,
+                  "With --tls-cert: require client certificates signed by this CA (PEM)");
   cmd->add_flag("--check", a->check,
-                "Check the configuration (model, costs, supervisor, auth file, folders, "
-                "address) and exit: 0 when it would start");
+                "Check the configuration (model, costs, supervisor, auth file, TLS files, "
+                "folders, address) and exit: 0 when it would start");
   cmd->add_option("--log-format", a->log_format,
-                  "Log lines on stderr: text, or json (one object per line: time, message)")
+                  "Log lines on stderr: text, or json (one object per line: ts, level, event, "
+                  "session, peer, message and the event's fields)")
       ->check(CLI::IsMember({"text", "json"}))
       ->capture_default_str();
   cmd->add_flag("--adapt", a->adapt,
@@ -274,6 +318,7 @@ namespace {
 struct adapt_status_args {
   std::string address;
   std::optional<std::filesystem::path> token_file;
+  tls_client_args tls;
   bool states = false;
   double timeout = 10.0;
   common_options common;
@@ -285,6 +330,7 @@ void run_adapt_status(const adapt_status_args& a) {
   lo.connect_timeout = lo.timeout =
       std::chrono::milliseconds(static_cast<long long>(a.timeout * 1000.0));
   lo.token = client_token(a.token_file);
+  lo.tls = client_tls(a.tls);
   tcp_link link(host, port, lo);
   const nlohmann::json j = link.adaptation(a.states || a.common.json);
   link.close();
@@ -305,6 +351,7 @@ void register_adapt_status(CLI::App& app) {
   cmd->add_flag("--states", a->states, "Also a row per visited state (the JSON always has them)");
   cmd->add_option("--token-file", a->token_file,
                   "An operator token for a DCM started with --auth (default: $MUSEL_TOKEN)");
+  add_tls_client_options(*cmd, a->tls);
   cmd->add_option("--timeout", a->timeout, "Seconds to wait for the DCM")
       ->check(CLI::Range(0.001, 86400.0))
       ->capture_default_str();

@@ -37,6 +37,7 @@ struct robot_args {
   std::size_t reconnect = 0;
   double timeout = 10.0;
   std::optional<std::filesystem::path> token_file;
+  tls_client_args tls;
   bool verbose = false;
   common_options common;
 };
@@ -93,11 +94,13 @@ void run_robot(const robot_args& a) {
     missions.push_back(arena_mission_summary_json(m));
   };
   const std::string token = client_token(a.token_file);
+  const std::optional<tcp_link_tls> tls = client_tls(a.tls);
   bool first = true;
   auto connect = [&]() -> std::unique_ptr<dcm_link> {
     tcp_link_options lo;
     lo.timeout = std::chrono::milliseconds(static_cast<long long>(a.timeout * 1000.0));
     lo.token = token;
+    lo.tls = tls;
     std::unique_ptr<tcp_link> link;
     try {
       link = std::make_unique<tcp_link>(host, port, lo);
@@ -170,6 +173,7 @@ void register_robot(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--token-file", a->token_file,
                   "The token for a DCM started with --auth (default: $MUSEL_TOKEN)");
+  add_tls_client_options(*cmd, a->tls);
   cmd->add_flag("-v,--verbose", a->verbose, "Print every event as it happens (stderr)");
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_robot(*a); });

@@ -69,6 +69,36 @@ std::string client_token(const std::optional<std::filesystem::path>& file) {
   return token;
 }
 
+void add_tls_client_options(CLI::App& cmd, tls_client_args& args) {
+  cmd.add_option("--tls-ca", args.ca,
+                 "Connect with TLS: the CA (PEM) that signed the DCM's certificate (musel serve "
+                 "--tls-cert)");
+  cmd.add_option("--tls-cert", args.cert,
+                 "--tls-ca: this client's certificate (PEM), for a DCM with --tls-client-ca");
+  cmd.add_option("--tls-key", args.key, "--tls-ca: the key (PEM) of --tls-cert");
+  cmd.add_option("--tls-server-name", args.server_name,
+                 "--tls-ca: the name the DCM's certificate must carry (default: the host)");
+}
+
+std::optional<tcp_link_tls> client_tls(const tls_client_args& a) {
+  if (!a.ca) {
+    if (a.cert || a.key || !a.server_name.empty())
+      throw usage_error(
+          "--tls-cert, --tls-key and --tls-server-name need --tls-ca FILE (the CA that signed "
+          "the DCM's certificate)");
+    return std::nullopt;
+  }
+  if (a.cert.has_value() != a.key.has_value())
+    throw usage_error(a.cert ? "--tls-cert needs --tls-key FILE"
+                             : "--tls-key needs --tls-cert FILE");
+  tcp_link_tls t;
+  t.ca_file = *a.ca;
+  if (a.cert) t.cert_file = *a.cert;
+  if (a.key) t.key_file = *a.key;
+  t.server_name = a.server_name;
+  return t;
+}
+
 std::pair<std::string, std::uint16_t> parse_address(const std::string& text,
                                                     std::string_view what) {
   const auto colon = text.rfind(':');

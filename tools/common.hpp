@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
+#include "musel/dcm/client.hpp"
 #include "musel/io/model_file.hpp"
 
 namespace musel::cli {
@@ -59,6 +60,19 @@ std::string number(double v);
 /// (usage_error if it cannot be read or is empty), else $MUSEL_TOKEN, else "" (none). Never on
 /// the command line itself, where `ps` would show it.
 std::string client_token(const std::optional<std::filesystem::path>& file);
+
+/// A DCM client's TLS options: --tls-ca FILE [--tls-cert FILE --tls-key FILE]
+/// [--tls-server-name NAME].
+struct tls_client_args {
+  std::optional<std::filesystem::path> ca;
+  std::optional<std::filesystem::path> cert;
+  std::optional<std::filesystem::path> key;
+  std::string server_name;
+};
+void add_tls_client_options(CLI::App& cmd, tls_client_args& args);
+/// The link's TLS options (none without --tls-ca); usage_error for --tls-cert without --tls-key
+/// and the like, or any of them without --tls-ca.
+std::optional<tcp_link_tls> client_tls(const tls_client_args& args);
 
 /// "host:port" (IPv6 literals in brackets: "[::1]:5000"); a usage_error names `what` (the
 /// option or argument) otherwise.

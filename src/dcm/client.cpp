@@ -11,9 +11,12 @@
 #include <fmt/format.h>
 
 #include <asio.hpp>
+#include <asio/ssl.hpp>
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "dcm/tls.hpp"
+#include "musel/dcm/protocol.hpp"
 #include "musel/error.hpp"
 
 namespace musel {
@@ -40,6 +43,17 @@ struct tcp_link::impl {
   tcp_link_options o;
   asio::io_context io;
   tcp::socket socket{io};
+  std::optional<asio::ssl::context> tls_context;       // with o.tls
+  std::optional<asio::ssl::stream<tcp::socket&>> tls;  // over `socket`, per connection
+
+  // The one code path for plain and TLS links: `f` gets the stream to read and write.
+  template <class F>
+  void with_stream(F&& f) {
+    if (tls)
+      f(*tls);
+    else
+      f(socket);
+  }
   std::string buffer;  // bytes read past the last line
   std::string greeting;
   // The server's idle timeout (0: none) and the last request: probe() pings a quiet link.
@@ -60,6 +74,44 @@ struct tcp_link::impl {
     socket.close(ec);
     open = false;
     buffer.clear();
+  }
+
+  // TLS: the handshake, the server's certificate checked against the CA and the name.
+  void handshake() {
+    tls.emplace(socket, *tls_context);
+    const std::string& name = o.tls->server_name.empty() ? host : o.tls->server_name;
+    SSL* ssl = tls->native_handle();
+    std::error_code ec;
+    const auto address = asio::ip::make_address(name, ec);
+    X509_VERIFY_PARAM* param = SSL_get0_param(ssl);
+    X509_VERIFY_PARAM_set_hostflags(param, X509_CHECK_FLAG_NO_PARTIAL_WILDCARDS);
+    if (!ec) {
+      X509_VERIFY_PARAM_set1_ip_asc(param, address.to_string().c_str());
+    } else {
+      X509_VERIFY_PARAM_set1_host(param, name.c_str(), name.size());
+      SSL_set_tlsext_host_name(ssl, name.c_str());
+    }
+    bool done = false;
+    std::error_code result;
+    tls->async_handshake(asio::ssl::stream_base::client, [&](std::error_code e) {
+      result = e;
+      done = true;
+    });
+    run(done, o.connect_timeout, "the TLS handshake");
+    if (result) {
+      std::string why = detail::tls_error_text(result, ssl);
+      const long verify = SSL_get_verify_result(ssl);
+      if (verify == X509_V_ERR_HOSTNAME_MISMATCH || verify == X509_V_ERR_IP_ADDRESS_MISMATCH)
+        why += fmt::format(" (the DCM's certificate does not name '{}')", name);
+      else if (verify != X509_V_OK)
+        why += fmt::format(" (is {} the CA that signed the DCM's certificate?)",
+                           o.tls->ca_file.string());
+      else if (why.find("wrong version number") != std::string::npos ||
+               why.find("packet length too long") != std::string::npos ||
+               why.find("record layer failure") != std::string::npos)
+        why += " (does the DCM serve TLS? it answered in plain text)";
+      fail(fmt::format("TLS handshake failed: {}", why));
+    }
   }
 
   // Runs the io_context until `done` or the timeout; on a timeout closes the socket and lets
@@ -84,6 +136,7 @@ struct tcp_link::impl {
     if (ec) fail(fmt::format("cannot resolve '{}': {}", host, ec.message()));
     bool done = false;
     std::error_code result;
+    tls.reset();
     socket = tcp::socket(io);
     asio::async_connect(socket, endpoints, [&](std::error_code e, const tcp::endpoint&) {
       result = e;
@@ -93,6 +146,7 @@ struct tcp_link::impl {
     if (result) fail(fmt::format("cannot connect: {}", result.message()));
     socket.set_option(tcp::no_delay(true), ec);
     open = true;
+    if (tls_context) handshake();
     greeting = read_line(o.connect_timeout);
     json hello = json::parse(greeting, nullptr, false);
     if (hello.is_discarded() || !hello.is_object())
@@ -101,10 +155,15 @@ struct tcp_link::impl {
       fail(fmt::format("refused: {}", string_of(hello, "message")));
     if (string_of(hello, "type") != "hello")
       fail("the server did not greet with a hello line (not a DCM?)");
+    if (auto it = hello.find("protocol");
+        it == hello.end() || !it->is_number_integer() || *it != dcm_protocol_version)
+      fail(fmt::format("the DCM speaks protocol {}; this client speaks protocol {}",
+                       it == hello.end() ? std::string("(none)") : it->dump(),
+                       dcm_protocol_version));
     if (string_of(hello, "auth") == "required") {
       if (o.token.empty())
         fail("the DCM needs a token (musel robot --token-file FILE, or MUSEL_TOKEN)");
-      send(json{{"type", "hello"}, {"token", o.token}}.dump());
+      send(json{{"type", "hello"}, {"protocol", dcm_protocol_version}, {"token", o.token}}.dump());
       greeting = read_line(o.connect_timeout);
       hello = json::parse(greeting, nullptr, false);
       if (hello.is_discarded() || !hello.is_object() || string_of(hello, "type") != "hello")
@@ -128,9 +187,11 @@ struct tcp_link::impl {
     data.push_back('\n');
     bool done = false;
     std::error_code result;
-    asio::async_write(socket, asio::buffer(data), [&](std::error_code e, std::size_t) {
-      result = e;
-      done = true;
+    with_stream([&](auto& stream) {
+      asio::async_write(stream, asio::buffer(data), [&](std::error_code e, std::size_t) {
+        result = e;
+        done = true;
+      });
     });
     run(done, o.timeout, "sending");
     if (result) fail(fmt::format("cannot send: {}", result.message()));
@@ -141,14 +202,17 @@ struct tcp_link::impl {
     bool done = false;
     std::error_code result;
     std::size_t n = 0;
-    asio::async_read_until(socket, asio::dynamic_buffer(buffer, o.max_line), '\n',
-                           [&](std::error_code e, std::size_t k) {
-                             result = e;
-                             n = k;
-                             done = true;
-                           });
+    with_stream([&](auto& stream) {
+      asio::async_read_until(stream, asio::dynamic_buffer(buffer, o.max_line), '\n',
+                             [&](std::error_code e, std::size_t k) {
+                               result = e;
+                               n = k;
+                               done = true;
+                             });
+    });
     run(done, timeout, "reading");
-    if (result == asio::error::eof) fail("the server closed the connection");
+    if (result == asio::error::eof || result == asio::ssl::error::stream_truncated)
+      fail("the server closed the connection");
     if (result == asio::error::not_found)
       fail(fmt::format("a line from the server exceeds {} bytes", o.max_line));
     if (result) fail(fmt::format("cannot read: {}", result.message()));
@@ -164,6 +228,7 @@ tcp_link::tcp_link(std::string host, std::uint16_t port, tcp_link_options option
   impl_->host = std::move(host);
   impl_->port = port;
   impl_->o = options;
+  if (impl_->o.tls) impl_->tls_context.emplace(detail::client_tls_context(*impl_->o.tls));
   impl_->connect();
 }
 

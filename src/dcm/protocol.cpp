@@ -440,6 +440,7 @@ std::variant<std::string, dcm_connection::deferred> dcm_connection::handle_or_de
   ojson reply;
   ojson id;
   bool has_id = false;
+  bool protocol_refused = false;  // a hello for another protocol version
   auto state_reply = [&](const dcm_outcome& o) { musel::state_reply(reply, session_, o); };
   try {
     if (line.find_first_not_of(" \t") == std::string_view::npos)
@@ -461,6 +462,21 @@ std::variant<std::string, dcm_connection::deferred> dcm_connection::handle_or_de
       has_id = true;
     }
     const std::string& type = string_field(request, "type");
+    if (type == "hello") {
+      // A client may say which protocol it speaks; another version than ours is refused with
+      // the two versions (docs/protocol.md, "Versions"), never answered as if it were ours.
+      if (auto it = request.find("protocol");
+          it != request.end() && !(it->is_number_integer() && *it == dcm_protocol_version)) {
+        protocol_refused = true;
+        throw request_error{
+            dcm_error::bad_field,
+            fmt::format("this DCM speaks protocol {}; the client asks for {}: use a client of "
+                        "protocol {}",
+                        dcm_protocol_version,
+                        it->dump(-1, ' ', false, json::error_handler_t::replace),
+                        dcm_protocol_version)};
+      }
+    }
     if (!principal_) {
       // --auth: the first request proves a token, or the connection ends.
       auto it = request.find("token");
@@ -578,7 +594,8 @@ std::variant<std::string, dcm_connection::deferred> dcm_connection::handle_or_de
   } catch (const request_error& e) {
     reply = ojson();
     if (!principal_)
-      reply = refusal(e.code == dcm_error::unauthorized ? e.message : not_a_hello);
+      reply =
+          refusal(e.code == dcm_error::unauthorized || protocol_refused ? e.message : not_a_hello);
     else
       state_reply(session_.refuse(e.code, e.message));
   } catch (const std::exception& e) {

@@ -4,7 +4,9 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -15,6 +17,19 @@
 
 namespace musel {
 
+/// TLS for the link (musel robot --tls-ca; a server started with --tls-cert). The server's
+/// certificate must be signed by `ca_file` and name the host (or `server_name`).
+struct tcp_link_tls {
+  /// The CA (PEM) the server's certificate must be signed by; required.
+  std::filesystem::path ca_file;
+  /// The client's own certificate and key (PEM), for a server with --tls-client-ca.
+  std::filesystem::path cert_file;
+  std::filesystem::path key_file;
+  /// The name the certificate must carry (a DNS name or an IP address); empty: the host
+  /// connected to. Also sent as SNI when it is a name.
+  std::string server_name;
+};
+
 struct tcp_link_options {
   /// How long connecting and reading the greeting may take.
   std::chrono::milliseconds connect_timeout{5000};
@@ -24,6 +39,8 @@ struct tcp_link_options {
   std::size_t max_line = 16u << 20;
   /// The token to send when the server asks for one (musel serve --auth); never logged.
   std::string token;
+  /// TLS (none: plain TCP).
+  std::optional<tcp_link_tls> tls;
 };
 
 /// What the DCM answered to a load.
@@ -41,7 +58,9 @@ struct dcm_load_reply {
 ///     dcm_reply r = robot.report("find_enemy", offered);
 class tcp_link final : public dcm_link {
  public:
-  /// Connects and reads the greeting. Throws dcm_unavailable.
+  /// Connects (with TLS: the handshake, the server's certificate verified) and reads the
+  /// greeting. Throws dcm_unavailable, and std::runtime_error for TLS files that cannot be
+  /// read (before connecting).
   tcp_link(std::string host, std::uint16_t port, tcp_link_options options = {});
   ~tcp_link() override;
   tcp_link(const tcp_link&) = delete;

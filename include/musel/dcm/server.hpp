@@ -10,16 +10,51 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <memory>
+#include <span>
 #include <string>
 #include <string_view>
 #include <unordered_map>
+#include <variant>
+#include <vector>
 
 #include "musel/dcm/protocol.hpp"
 #include "musel/dcm/session.hpp"
 
 namespace musel {
+
+/// TLS for the server (musel serve --tls-cert, --tls-key, --tls-client-ca; docs/deployment.md):
+/// Asio's SSL over OpenSSL, TLS 1.2 or later. The JSON lines inside are the same.
+struct dcm_tls_options {
+  /// The server's certificate (PEM, the chain after it); empty: plain TCP.
+  std::filesystem::path cert_file;
+  /// Its private key (PEM, unencrypted).
+  std::filesystem::path key_file;
+  /// With it, every client must present a certificate signed by this CA (PEM), else the
+  /// handshake fails; empty: clients are not asked for one.
+  std::filesystem::path client_ca_file;
+  bool enabled() const noexcept { return !cert_file.empty() || !key_file.empty(); }
+};
+
+/// One more field of a log record: a name and a string, integer, number or flag.
+struct dcm_log_field {
+  std::string name;
+  std::variant<std::string, std::int64_t, double, bool> value;
+};
+
+/// What the server logs, as fields (musel serve --log-format json) and as one line of text.
+struct dcm_log_record {
+  std::string_view level;  ///< "info", "warning" or "error"
+  /// What happened: accept, refuse, tls_failed, hello, unauthorized, load, load_failed,
+  /// timeout, close, shutdown, accept_failed, error.
+  std::string_view event;
+  std::uint64_t session = 0;              ///< the session's number; 0 when there is none (yet)
+  std::string_view peer;                  ///< the remote address and port; "" when there is none
+  std::string_view message;               ///< the line `dcm_server_options::log` gets
+  std::span<const dcm_log_field> fields;  ///< the event's own (counts, role, generation, ...)
+};
 
 struct dcm_server_options {
   /// The address to listen on. Loopback by default, deliberately: the protocol has no
@@ -54,9 +89,17 @@ struct dcm_server_options {
   std::chrono::milliseconds shutdown_grace{1000};
   /// How long a connection refused for its token waits before it is closed.
   std::chrono::milliseconds unauthorized_delay{1000};
+  /// TLS (none by default). The handshake must end within the idle timeout (10 s when that
+  /// is 0); a client whose first bytes are not a TLS handshake, or that sends nothing for
+  /// `tls_plain_wait` (a plain robot waiting for its greeting), gets one plain `tls_required`
+  /// error line instead of the greeting and is closed. Failures are logged as refusals.
+  dcm_tls_options tls;
+  std::chrono::milliseconds tls_plain_wait{1000};
   /// Called on the server's thread for each session opened or closed, supervisor loaded and
   /// accept failure, with one line of text (no newline). The library itself never prints.
   std::function<void(std::string_view)> log;
+  /// The same events as records with their fields (both are called when both are set).
+  std::function<void(const dcm_log_record&)> log_record;
 };
 
 /// A TCP server running a dcm on its own thread.
@@ -77,7 +120,8 @@ class dcm_server {
   /// when called twice.
   void start();
   /// Checks `options` as start() would, without binding: the address resolves and is
-  /// loopback or has `auth`, the supervisors folder exists. Throws std::runtime_error.
+  /// loopback or has `auth`, the supervisors folder exists, the TLS files can be read, the
+  /// key is the certificate's and the client CA is a certificate. Throws std::runtime_error.
   static void check(const dcm_server_options& options);
   /// Stops accepting, tells every session `shutting_down` (after the replies already due,
   /// and a load in flight's if it ends within the grace), closes them within

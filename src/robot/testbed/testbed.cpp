@@ -66,7 +66,7 @@ fleet_run run_fleet(const arena_scenario& world, const fleet_options& o) {
   // the DCM with its own seed, so which robot runs it does not matter.
   auto robot = [&] {
     try {
-      tcp_link tcp(o.host, o.port);
+      tcp_link tcp(o.host, o.port, o.link);
       counting_link link(tcp);
       while (!stop.load()) {
         const std::size_t k = next.fetch_add(1);

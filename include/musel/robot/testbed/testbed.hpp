@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "musel/dcm/client.hpp"
 #include "musel/dcm/session.hpp"
 #include "musel/identify/identify.hpp"
 #include "musel/identify/traces.hpp"
@@ -38,6 +39,8 @@ struct fleet_options {
   std::size_t robots = 2;
   /// Record the trajectory of this mission (for a snapshot).
   std::optional<std::size_t> trajectory_of;
+  /// Each robot's link: timeouts, token, TLS.
+  tcp_link_options link;
   /// After every finished mission (calls are serialised).
   std::function<void(std::size_t done, std::size_t total)> on_progress;
 };
