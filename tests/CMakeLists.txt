@@ -106,6 +106,9 @@ if(MUSEL_BUILD_ROBOT)
   musel_add_robot_test(test_enki test_enki.cpp)
   musel_add_robot_test(test_testbed test_testbed.cpp)
   musel_add_robot_test(test_experiment_adapt test_experiment_adapt.cpp)
+  # TLS end to end (a fleet's missions over TLS); its certificates are made with OpenSSL.
+  musel_add_robot_test(test_tls test_tls.cpp)
+  target_link_libraries(test_tls PRIVATE OpenSSL::SSL OpenSSL::Crypto)
 endif()
 
 # The DCM and the robot as two processes on loopback, killed DCM included (tests/loopback/).
