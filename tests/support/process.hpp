@@ -2,6 +2,7 @@
 // its first line read (bounded), awaited with a deadline.
 #pragma once
 
+#include <fcntl.h>
 #include <poll.h>
 #include <sys/types.h>
 #include <sys/wait.h>
@@ -24,7 +25,9 @@ struct served {
   std::string first_line;
 };
 
-inline served spawn_serve(const std::filesystem::path& musel, std::vector<std::string> args) {
+// `stderr_file`: where its stderr goes (default: the test's own).
+inline served spawn_serve(const std::filesystem::path& musel, std::vector<std::string> args,
+                          const std::filesystem::path& stderr_file = {}) {
   args.insert(args.begin(), {"musel", "serve"});
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
@@ -35,6 +38,10 @@ inline served spawn_serve(const std::filesystem::path& musel, std::vector<std::s
   s.pid = ::fork();
   if (s.pid == 0) {
     ::dup2(out[1], STDOUT_FILENO);
+    if (!stderr_file.empty()) {
+      const int err = ::open(stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      if (err >= 0) ::dup2(err, STDERR_FILENO);
+    }
     ::close(out[0]);
     ::close(out[1]);
     ::execv(musel.c_str(), argv.data());
