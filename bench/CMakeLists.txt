@@ -14,7 +14,13 @@ target_link_libraries(bench_measure PRIVATE Eigen3::Eigen)
 musel_add_bench(bench_synth bench_synth.cpp)
 musel_add_bench(bench_journal bench_journal.cpp)
 musel_add_bench(bench_adapt bench_adapt.cpp)
+# 16 robots' round trips while a 10^6-state supervisor loads (the measurement of
+# tests/support/fleet_load.hpp, which tests/test_dcm_fleet_load.cpp checks with a margin).
+musel_add_bench(bench_dcm_load bench_dcm_load.cpp)
+target_include_directories(bench_dcm_load PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 if(TARGET musel_robot)
   musel_add_bench(bench_testbed bench_testbed.cpp)
-  target_link_libraries(bench_testbed PRIVATE musel::robot)
+  # The TLS certificates are made with tests/support/tls_certs.hpp (OpenSSL's C API).
+  target_include_directories(bench_testbed PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(bench_testbed PRIVATE musel::robot OpenSSL::SSL OpenSSL::Crypto)
 endif()

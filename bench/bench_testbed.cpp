@@ -1,12 +1,17 @@
-// The physical test bed (bench/README.md, "test bed"): the DCM's round trip over loopback TCP
-// against the same session in process, and Enki missions of the shipped arena under the open
-// plant through each link. Run from the repository root (it reads examples/robot/).
+// The physical test bed (bench/README.md, "test bed"): the DCM's round trip over loopback TCP,
+// plain and with TLS, against the same session in process, and Enki missions of the shipped
+// arena under the open plant through each link. Run from the repository root (it reads
+// examples/robot/). The TLS certificates are made at start in the system's temporary folder
+// (tests/support/tls_certs.hpp).
 //
 // One iteration is two event round trips (find_enemy, avoid_enemy) or one mission; Time is per
 // iteration. Counters: items_per_second = round trips per second; steps = control steps per
 // mission; steps_per_second = control steps per second of wall time.
 #include <benchmark/benchmark.h>
 
+#include <unistd.h>
+
+#include <filesystem>
 #include <memory>
 
 #include "musel/dcm/client.hpp"
@@ -14,6 +19,7 @@
 #include "musel/dcm/session.hpp"
 #include "musel/io/model_file.hpp"
 #include "musel/robot/enki/runner.hpp"
+#include "support/tls_certs.hpp"
 
 namespace {
 
@@ -27,6 +33,30 @@ automaton plant() {
 
 dcm_server_config open_plant() {
   return dcm_server_config{.plant = plant(), .decide = decide_mode::sample};
+}
+
+// A CA and a server certificate for 127.0.0.1, made once.
+const musel::fixtures::test_pki& pki() {
+  static const musel::fixtures::test_pki p = [] {
+    const auto dir =
+        std::filesystem::temp_directory_path() / ("musel-bench-tls-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    return musel::fixtures::make_test_pki(dir);
+  }();
+  return p;
+}
+
+dcm_server_options tls_server() {
+  dcm_server_options o;
+  o.tls.cert_file = pki().server_cert;
+  o.tls.key_file = pki().server_key;
+  return o;
+}
+
+tcp_link_options tls_client() {
+  tcp_link_options o;
+  o.tls = tcp_link_tls{.ca_file = pki().ca};
+  return o;
 }
 
 // Alternates find_enemy and avoid_enemy, two accepted events with a decision after the first.
@@ -49,6 +79,35 @@ void BM_dcm_round_trip_tcp(benchmark::State& state) {
   server.stop();
 }
 BENCHMARK(BM_dcm_round_trip_tcp)->UseRealTime()->Unit(benchmark::kMicrosecond);
+
+void BM_dcm_round_trip_tls(benchmark::State& state) {
+  dcm_server server(open_plant(), tls_server());
+  server.start();
+  tcp_link link("127.0.0.1", server.port(), tls_client());
+  round_trips(state, link);
+  link.close();
+  server.stop();
+}
+BENCHMARK(BM_dcm_round_trip_tls)->UseRealTime()->Unit(benchmark::kMicrosecond);
+
+// Connecting: TCP, the TLS handshake (TLS 1.3, ECDSA P-256), the greeting.
+void BM_dcm_connect(benchmark::State& state) {
+  const bool tls = state.range(0) != 0;
+  dcm_server server(open_plant(), tls ? tls_server() : dcm_server_options{});
+  server.start();
+  const tcp_link_options o = tls ? tls_client() : tcp_link_options{};
+  for (auto _ : state) {
+    tcp_link link("127.0.0.1", server.port(), o);
+    benchmark::DoNotOptimize(link.session());
+  }
+  server.stop();
+}
+BENCHMARK(BM_dcm_connect)
+    ->Arg(0)
+    ->Arg(1)
+    ->ArgName("tls")
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond);
 
 void BM_dcm_round_trip_in_process(benchmark::State& state) {
   dcm d(open_plant());
@@ -79,6 +138,16 @@ void BM_enki_mission_tcp(benchmark::State& state) {
   server.stop();
 }
 BENCHMARK(BM_enki_mission_tcp)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(200);
+
+void BM_enki_mission_tls(benchmark::State& state) {
+  dcm_server server(open_plant(), tls_server());
+  server.start();
+  tcp_link link("127.0.0.1", server.port(), tls_client());
+  missions(state, link);
+  link.close();
+  server.stop();
+}
+BENCHMARK(BM_enki_mission_tls)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(200);
 
 void BM_enki_mission_in_process(benchmark::State& state) {
   dcm d(open_plant());

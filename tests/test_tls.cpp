@@ -290,20 +290,28 @@ TEST(Tls, ClientCertificatesWhenTheServerAsksForThem) {
   log_book log;
   dcm_server server(robot_dcm(), {.tls = server_tls(true), .log_record = log.sink()});
   server.start();
-  // Without a certificate, and with one another CA signed: refused.
-  EXPECT_NE(message_of<dcm_unavailable>([&] {
-              tcp_link t("127.0.0.1", server.port(), tls_link());
-              t.reset(1);  // TLS 1.3: the server's refusal may come after the client's handshake
-            }).find("DCM at 127.0.0.1"),
-            std::string::npos);
+  // Without a certificate, and with one another CA signed: refused, saying which. (TLS 1.3:
+  // the server checks the client's certificate after the client's handshake is done, so the
+  // refusal is the alert the greeting's read gets.)
+  const std::string none = message_of<dcm_unavailable>([&] {
+    tcp_link t("127.0.0.1", server.port(), tls_link());
+    t.reset(1);
+  });
+  EXPECT_NE(none.find("TLS: the DCM refused the connection: tlsv13 alert certificate required (the "
+                      "DCM asks for a client certificate: give --tls-cert FILE --tls-key FILE)"),
+            std::string::npos)
+      << none;
   tcp_link_options wrong = tls_link();
   wrong.tls->cert_file = pki().wrong_client_cert;
   wrong.tls->key_file = pki().wrong_client_key;
-  EXPECT_NE(message_of<dcm_unavailable>([&] {
-              tcp_link t("127.0.0.1", server.port(), wrong);
-              t.reset(1);
-            }),
-            "(no error)");
+  const std::string other = message_of<dcm_unavailable>([&] {
+    tcp_link t("127.0.0.1", server.port(), wrong);
+    t.reset(1);
+  });
+  EXPECT_NE(other.find("unknown ca (the DCM does not accept this client certificate: is it "
+                       "signed by its --tls-client-ca?)"),
+            std::string::npos)
+      << other;
   tcp_link_options right = tls_link();
   right.tls->cert_file = pki().client_cert;
   right.tls->key_file = pki().client_key;

@@ -215,6 +215,18 @@ struct tcp_link::impl {
       fail("the server closed the connection");
     if (result == asio::error::not_found)
       fail(fmt::format("a line from the server exceeds {} bytes", o.max_line));
+    if (result && tls && result.category() == asio::error::get_ssl_category()) {
+      // The server's alert after the handshake (TLS 1.3 checks the client's certificate then).
+      std::string why = detail::tls_error_text(result, nullptr);
+      if (why.find("certificate required") != std::string::npos)
+        why += " (the DCM asks for a client certificate: give --tls-cert FILE --tls-key FILE)";
+      else if (why.find("unknown ca") != std::string::npos ||
+               why.find("bad certificate") != std::string::npos)
+        why +=
+            " (the DCM does not accept this client certificate: is it signed by its "
+            "--tls-client-ca?)";
+      fail(fmt::format("TLS: the DCM refused the connection: {}", why));
+    }
     if (result) fail(fmt::format("cannot read: {}", result.message()));
     std::string line = buffer.substr(0, n - 1);
     buffer.erase(0, n);
