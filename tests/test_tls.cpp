@@ -27,6 +27,7 @@
 #include "musel/dcm/session.hpp"
 #include "musel/robot/testbed/testbed.hpp"
 #include "support/models.hpp"
+#include "support/process.hpp"
 #include "support/robot.hpp"
 #include "support/tls_certs.hpp"
 
@@ -389,20 +390,67 @@ TEST(Tls, CheckNamesTheFileAndTheProblem) {
             "--tls-ca " + (dir / "missing-ca.pem").string() + ": no such file");
 }
 
+// A command's exit code and its stdout and stderr together.
+std::pair<int, std::string> run_command(const std::string& cmd) {
+  std::FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+  std::string out;
+  char buf[512];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  const int status = ::pclose(p);
+  return {WEXITSTATUS(status), out};
+}
+
+// The two processes of a robot lab: musel serve with TLS, musel robot with --tls-ca.
+TEST(Tls, MuselRobotRunsItsMissionsAgainstMuselServeOverTls) {
+  if (!std::filesystem::exists(musel_binary())) GTEST_SKIP() << "no musel binary";
+  const served s = spawn_serve(
+      musel_binary(), {"--model", robot_file("plant.yaml"), "--costs", robot_file("costs.csv"),
+                       "--sessions", "1", "--quiet", "--tls-cert", pki().server_cert.string(),
+                       "--tls-key", pki().server_key.string()});
+  ASSERT_GT(s.pid, 0);
+  const std::string prefix = "musel serve: listening on 127.0.0.1:";
+  if (s.first_line.rfind(prefix, 0) != 0) {
+    await_exit(s.pid, 0);
+    FAIL() << s.first_line;
+  }
+  const std::string port = std::to_string(std::stoi(s.first_line.substr(prefix.size())));
+  EXPECT_NE(s.first_line.find(" with TLS (model robot"), std::string::npos) << s.first_line;
+  const std::string robot = musel_binary().string() + " robot --scenario " +
+                            robot_file("arena.yaml") + " --connect 127.0.0.1:" + port +
+                            " --missions 3 --quiet";
+  // The wrong CA first: refused (exit 3) without a session, so --sessions 1 still waits.
+  const auto [refused, why] = run_command(robot + " --tls-ca " + pki().wrong_ca.string());
+  EXPECT_EQ(refused, 3) << why;
+  EXPECT_NE(why.find("TLS handshake failed: certificate verify failed"), std::string::npos) << why;
+  const auto [code, out] = run_command(robot + " --tls-ca " + pki().ca.string() + " --json");
+  EXPECT_EQ(code, 0) << out;
+  const json j = json::parse(out, nullptr, false);
+  ASSERT_TRUE(j.is_object()) << out;
+  EXPECT_EQ(j["missions"].size(), 3u);
+  EXPECT_EQ(j["returned"].get<int>() + j["destroyed"].get<int>() + j["stranded"].get<int>() +
+                j["timeout"].get<int>(),
+            3);
+  EXPECT_EQ(j["dcm_lost"], 0);
+  EXPECT_EQ(j["dcm_errors"], 0);
+  const auto status = await_exit(s.pid, 10);
+  ASSERT_TRUE(status && WIFEXITED(*status)) << "musel serve did not exit after its session";
+  EXPECT_EQ(WEXITSTATUS(*status), 0);
+  // Usage errors of the client's options.
+  const auto [usage, message] = run_command(robot + " --tls-cert " + pki().client_cert.string());
+  EXPECT_EQ(usage, 2);
+  EXPECT_NE(message.find("--tls-cert, --tls-key and --tls-server-name need --tls-ca FILE"),
+            std::string::npos)
+      << message;
+}
+
 // `musel serve --check` with the TLS files: exit 0 with "TLS" in its line, or exit 1 with
 // the located error.
 TEST(Tls, ServeCheckValidatesTheTlsFiles) {
   if (!std::filesystem::exists(musel_binary())) GTEST_SKIP() << "no musel binary";
   auto run = [](const std::string& args) {
-    const std::string cmd = musel_binary().string() + " serve --check --model " +
-                            robot_file("plant.yaml") + " --costs " + robot_file("costs.csv") + " " +
-                            args + " 2>&1";
-    std::FILE* p = ::popen(cmd.c_str(), "r");
-    std::string out;
-    char buf[512];
-    while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-    const int status = ::pclose(p);
-    return std::make_pair(WEXITSTATUS(status), out);
+    return run_command(musel_binary().string() + " serve --check --model " +
+                       robot_file("plant.yaml") + " --costs " + robot_file("costs.csv") + " " +
+                       args);
   };
   const std::string cert = pki().server_cert.string(), key = pki().server_key.string();
   auto [ok, line] = run("--tls-cert " + cert + " --tls-key " + key);

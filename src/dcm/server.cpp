@@ -8,6 +8,7 @@
 
 #include <asio.hpp>
 #include <asio/ssl.hpp>
+#include <cerrno>
 #include <condition_variable>
 #include <cstring>
 #include <mutex>
@@ -183,11 +184,17 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
       self->socket.cancel(ignored);  // the wait for the first byte
       self->refuse_plain("sent nothing: a client without TLS waiting for its greeting");
     });
+    await_first_byte();
+  }
+
+  void await_first_byte() {
     socket.async_wait(tcp::socket::wait_read, [self = shared_from_this()](std::error_code ec) {
       if (self->closed || self->stage != phase::first_byte) return;
       if (ec) return;  // cancelled by the plain wait's timer, which refuses
       unsigned char first = 0;
       const ssize_t n = ::recv(self->socket.native_handle(), &first, 1, MSG_PEEK | MSG_DONTWAIT);
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR))
+        return self->await_first_byte();  // woken for nothing: wait again
       if (n <= 0) {
         self->handshake->cancel();
         self->srv.log_refusal("tls_failed", self->remote,
