@@ -343,7 +343,7 @@ TEST(Tls, StoppingWhileAHandshakeWaitsIsPrompt) {
   std::this_thread::sleep_for(100ms);
   const auto t0 = std::chrono::steady_clock::now();
   server.stop();
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 500ms);  // not the shutdown grace (1 s)
   EXPECT_TRUE(stalled.until_closed(1s).has_value());
 }
 

@@ -593,6 +593,7 @@ void dcm_server::impl::shutdown() {
   std::vector<std::shared_ptr<connection>> all;
   for (auto& [p, c] : open) all.push_back(c);
   for (auto& c : all) c->goodbye();
+  if (open.empty()) return;  // all closed at once (connections still in their TLS handshake)
   grace.expires_after(o.shutdown_grace);
   grace.async_wait([this](std::error_code e) {
     if (e) return;
