@@ -463,6 +463,25 @@ TEST(Tls, ServeCheckValidatesTheTlsFiles) {
   auto [usage, half] = run("--tls-cert " + cert);
   EXPECT_EQ(usage, 2);
   EXPECT_EQ(half, "musel: --tls-cert needs --tls-key FILE\n");
+  // Beyond loopback with tokens, TLS is recommended: a warning without it, none with it.
+  const auto auth = scratch_dir() / "auth.yaml";
+  {
+    std::ofstream(auth) << "musel-auth: 1\ntokens:\n  - {name: robot-1, role: robot, token: "
+                           "0123456789abcdef0123456789abcdef}\n";
+  }
+  std::filesystem::permissions(
+      auth, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
+  auto [lab, warned] = run("--host 0.0.0.0 --auth " + auth.string());
+  EXPECT_EQ(lab, 0) << warned;
+  EXPECT_NE(warned.find("musel: warning: listening on 0.0.0.0 without TLS: the tokens and every "
+                        "event cross the network in clear text; give --tls-cert FILE --tls-key "
+                        "FILE"),
+            std::string::npos)
+      << warned;
+  auto [secure, quiet] =
+      run("--host 0.0.0.0 --auth " + auth.string() + " --tls-cert " + cert + " --tls-key " + key);
+  EXPECT_EQ(secure, 0) << quiet;
+  EXPECT_EQ(quiet.find("warning"), std::string::npos) << quiet;
 }
 
 }  // namespace

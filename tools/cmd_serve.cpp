@@ -156,6 +156,13 @@ void run_serve(const serve_args& a) {
     o.tls.key_file = *a.tls_key;
     if (a.tls_client_ca) o.tls.client_ca_file = *a.tls_client_ca;
   }
+  const bool loopback = a.host == "localhost" || a.host == "::1" || a.host.rfind("127.", 0) == 0;
+  if (o.auth && !o.tls.enabled() && !loopback)
+    warn(a.common,
+         fmt::format("listening on {} without TLS: the tokens and every event cross the network "
+                     "in clear text; give --tls-cert FILE --tls-key FILE (docs/deployment.md, "
+                     "\"TLS\")",
+                     a.host));
   if (!a.common.quiet) {
     const bool json = a.log_format == "json";
     o.log_record = [json](const dcm_log_record& r) { write_log(json, r); };
