@@ -67,6 +67,8 @@ musel_add_test(test_adapt test_adapt.cpp)
 musel_add_test(test_auth test_auth.cpp)
 musel_add_test(test_dcm_load test_dcm_load.cpp)
 musel_add_test(test_dcm_limits test_dcm_limits.cpp)
+musel_add_test(test_dcm_log test_dcm_log.cpp)
+musel_add_test(test_dcm_fleet_load test_dcm_fleet_load.cpp)
 musel_add_test(test_util test_util.cpp)
 musel_add_test(test_online test_online.cpp)
 musel_add_test(test_journal test_journal.cpp)
@@ -106,6 +108,9 @@ if(MUSEL_BUILD_ROBOT)
   musel_add_robot_test(test_enki test_enki.cpp)
   musel_add_robot_test(test_testbed test_testbed.cpp)
   musel_add_robot_test(test_experiment_adapt test_experiment_adapt.cpp)
+  # TLS end to end (a fleet's missions over TLS); its certificates are made with OpenSSL.
+  musel_add_robot_test(test_tls test_tls.cpp)
+  target_link_libraries(test_tls PRIVATE OpenSSL::SSL OpenSSL::Crypto)
 endif()
 
 # The DCM and the robot as two processes on loopback, killed DCM included (tests/loopback/).
