@@ -4,6 +4,7 @@
 add_executable(musel_cli
   main.cpp
   common.cpp
+  progress.cpp
   cmd_measure.cpp
   cmd_model.cpp
   cmd_synthesize.cpp

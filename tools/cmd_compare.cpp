@@ -28,7 +28,7 @@ struct compare_args {
 
 void run_compare(const compare_args& a) {
   const convention conv = parse_convention(a.convention);
-  automaton plant = load_plant(a.model, a.costs);
+  automaton plant = load_plant(a.model, a.costs, &a.common);
   if (plant.initial() == no_state)
     throw model_error(a.model.string() + ": the plant has no initial state");
   std::vector<compared_loop> loops;
@@ -111,6 +111,7 @@ void register_compare(CLI::App& app) {
   cmd->add_option("--tolerance", a->tolerance, "Slack of the dominance test")
       ->capture_default_str();
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_compare(*a); });
 }
 

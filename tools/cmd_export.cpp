@@ -35,7 +35,7 @@ void run_export(const export_args& a) {
   if (a.mdp && a.format != "prism") throw usage_error("--mdp needs --format prism");
   if (!a.mdp && (a.single || a.allow_deadlock))
     throw usage_error("--single and --allow-deadlock shape the decision process of --mdp");
-  automaton plant = load_plant(a.model, a.costs);
+  automaton plant = load_plant(a.model, a.costs, &a.common);
 
   std::optional<closed_loop> cl;
   if (a.supervisor_file) cl = apply(plant, read_supervisor(plant, *a.supervisor_file), conv);
@@ -131,6 +131,7 @@ void register_export(CLI::App& app) {
   cmd->add_flag("--split-rewards", a->split_rewards,
                 "prism: also write χ⁺ and χ⁻ as .pos.srew and .neg.srew");
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_export(*a); });
 }
 

@@ -90,7 +90,7 @@ struct identify_args {
 };
 
 void run_identify(const identify_args& a) {
-  automaton plant = build_plant(read_model(a.model));
+  automaton plant = plant_of(read_model(a.model), a.model, &a.common);
   identify_options o;
   o.theta = a.theta;
   o.alpha = a.alpha;
@@ -152,6 +152,7 @@ void register_identify(CLI::App& app) {
   cmd->add_option("-o,--output", a->output, "Write the costs as CSV state,event,cost");
   cmd->add_option("--history", a->history, "Write the convergence of tracked entries as CSV");
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_identify(*a); });
 }
 

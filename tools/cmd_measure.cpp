@@ -26,7 +26,7 @@ void run_measure(const measure_args& a) {
   options.method = parse_solver_method(a.solver);
   options.tolerance = a.tolerance;
   options.max_iterations = a.max_iterations;
-  automaton plant = load_plant(a.model, a.costs);
+  automaton plant = load_plant(a.model, a.costs, &a.common);
   if (plant.initial() == no_state)
     throw model_error(a.model.string() + ": the plant has no initial state");
   measure_result r = measure(plant, options);
@@ -97,6 +97,7 @@ void register_measure(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--state", a->only_states, "Only show these states (repeatable)");
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_measure(*a); });
 }
 

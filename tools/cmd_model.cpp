@@ -10,6 +10,7 @@
 #include "musel/io/results_json.hpp"
 #include "musel/measure/measure.hpp"
 #include "musel/supcon/supcon.hpp"
+#include "progress.hpp"
 
 namespace musel::cli {
 
@@ -42,7 +43,7 @@ struct info_args {
 
 void run_info(const info_args& a) {
   model m = read_model(a.model);
-  automaton plant = build_plant(m);
+  automaton plant = plant_of(m, a.model, &a.common);
   if (a.costs) apply_costs(plant, read_costs_csv(*a.costs));
   const auto acc = accessible_states(plant);
   const auto coacc = coaccessible_states(plant);
@@ -102,9 +103,20 @@ void run_compose(const compose_args& a) {
   std::vector<automaton> parts = components_of(a.files);
   std::vector<const automaton*> ptrs;
   for (const auto& p : parts) ptrs.push_back(&p);
-  compose_options options;
+  std::string why;
+  compose_options options = command_compose_options(a.common, ptrs, &why);
   options.name_states = !a.no_names;
-  composition c = compose(ptrs, options);
+  terminal_progress progress("compose", !a.common.quiet);
+  options.on_progress = [&](std::size_t explored, std::size_t found) {
+    progress.count(explored, 0, "states explored", fmt::format("{} found", short_count(found)));
+  };
+  composition c;
+  try {
+    c = compose(ptrs, options);
+  } catch (const compose_limit_error& e) {
+    throw model_error(fmt::format("{}{}", e.what(), why.empty() ? "" : " (" + why + ")"));
+  }
+  progress.clear();
   if (a.output) write_output(c.plant, *a.output);
   if (a.common.json) {
     nlohmann::json j = automaton_summary_json(c.plant);
@@ -125,8 +137,8 @@ struct supcon_args {
 };
 
 void run_supcon(const supcon_args& a) {
-  automaton plant = build_plant(read_model(a.plant));
-  automaton spec = build_plant(read_model(a.spec));
+  automaton plant = plant_of(read_model(a.plant), a.plant, &a.common);
+  automaton spec = plant_of(read_model(a.spec), a.spec, &a.common);
   supcon_result r = supcon(plant, spec);
   if (r.supervisor.num_states() == 0)
     warn(a.common, "the supremal controllable sublanguage is empty: no supervisor exists");
@@ -154,7 +166,7 @@ struct convert_args {
 };
 
 void run_convert(const convert_args& a) {
-  automaton plant = load_plant(a.input, a.costs);
+  automaton plant = load_plant(a.input, a.costs, &a.common);
   write_output(plant, a.output);
   if (a.common.json) {
     nlohmann::json j = automaton_summary_json(plant);
@@ -173,6 +185,7 @@ void register_info(CLI::App& app) {
   cmd->add_option("model", a->model, "Model file (.yaml, .json, .gen)")->required();
   cmd->add_option("--costs", a->costs, "CSV of event costs state,event,cost");
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_info(*a); });
 }
 
@@ -184,6 +197,7 @@ void register_compose(CLI::App& app) {
   cmd->add_option("-o,--output", a->output, "Write the result (.yaml, .json, .gen, .dot)");
   cmd->add_flag("--no-names", a->no_names, "Do not name product states (large products)");
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_compose(*a); });
 }
 
@@ -196,6 +210,7 @@ void register_supcon(CLI::App& app) {
       ->required();
   cmd->add_option("-o,--output", a->output, "Write the supervisor (.yaml, .json, .gen, .dot)");
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_supcon(*a); });
 }
 
@@ -208,6 +223,7 @@ void register_convert(CLI::App& app) {
   cmd->add_option("output", a->output, "Output file (.yaml, .yml, .json, .gen, .dot)")->required();
   cmd->add_option("--costs", a->costs, "CSV of event costs to include");
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_convert(*a); });
 }
 

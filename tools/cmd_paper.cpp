@@ -9,6 +9,7 @@
 #include "musel/error.hpp"
 #include "musel/io/identification.hpp"
 #include "musel/robot/report/paper.hpp"
+#include "progress.hpp"
 
 namespace musel::cli {
 
@@ -34,8 +35,6 @@ void run_paper_command(const paper_args& a) {
   if (a.threads == 0) throw usage_error("--threads must be at least 1");
   if (a.learn_missions == 0) throw usage_error("--learn-missions must be at least 1");
   const bool show = !a.common.quiet;
-  const bool terminal = ::isatty(STDERR_FILENO) != 0;
-  bool counter_open = false;  // a counter line waiting for its newline
   paper_options o;
   o.robot_dir = a.robot;
   o.out = a.out;
@@ -87,23 +86,20 @@ void run_paper_command(const paper_args& a) {
           "--drift-scenario FILE, or --no-adaptation to leave the experiment out)",
           drift.generic_string()));
   }
+  // A line per stage always (a log shows where a run is); the counters of long stages only on
+  // a terminal, redrawn in place and erased when the stage ends.
+  terminal_progress counter("paper", show);
   o.on_progress = [&](const paper_progress& p) {
     if (!show) return;
     if (p.total == 0) {
-      if (counter_open) std::cerr << '\n';
-      counter_open = false;
+      counter.clear();
       std::cerr << "musel: paper: " << p.stage << '\n';
-    } else if (terminal) {
-      std::cerr << fmt::format("\rmusel: paper: {} {}/{}", p.stage, p.done, p.total);
-      counter_open = p.done < p.total;
-      if (!counter_open) std::cerr << '\n';
-    } else if (p.total >= 100 && p.done % (p.total / 10) == 0) {
-      // Into a log: a line every tenth of a long stage.
-      std::cerr << fmt::format("musel: paper: {} {}/{}\n", p.stage, p.done, p.total);
+    } else {
+      counter.count(p.done, p.total, p.stage);
     }
   };
   paper_result r = run_paper(o);
-  if (counter_open) std::cerr << '\n';
+  counter.clear();
   for (const auto& w : r.warnings) warn(a.common, w);
   if (a.common.json) {
     print_json(paper_to_json(r, a.out));

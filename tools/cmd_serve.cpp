@@ -103,7 +103,7 @@ void run_serve(const serve_args& a) {
   dcm_server_config config;
   config.decide = parse_decide_mode(a.decide);
   config.conv = parse_convention(a.convention);
-  config.plant = load_plant(a.model, a.costs);
+  config.plant = load_plant(a.model, a.costs, &a.common);
   if (a.supervisor_file) {
     supervisor s = [&] {
       try {
@@ -318,6 +318,7 @@ void register_serve(CLI::App& app) {
                   "Keep the supervisors loaded (and, with --adapt, the missions and redesigns) "
                   "in DIR/journal, and go on from them at the next start");
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_serve(*a); });
 }
 

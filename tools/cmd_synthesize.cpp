@@ -42,7 +42,7 @@ void run_synthesize(const synthesize_args& a) {
   o.measure.method = a.solver == "auto" ? solver_method::automatic : parse_solver_method(a.solver);
   if (o.rule == synthesis_rule::paper && (a.single || a.allow_deadlock))
     throw usage_error("--single and --allow-deadlock apply to --rule optimal only");
-  automaton plant = load_plant(a.model, a.costs);
+  automaton plant = load_plant(a.model, a.costs, &a.common);
   if (plant.initial() == no_state)
     throw model_error(a.model.string() + ": the plant has no initial state");
   if (!a.common.quiet && isatty(STDERR_FILENO))
@@ -146,6 +146,7 @@ void register_synthesize(CLI::App& app) {
                   "Write the closed loop as a model (.yaml, .json, .gen, .dot)");
   cmd->add_option("--dot", a->dot, "Write the closed loop as DOT, disabled transitions dashed");
   add_common_options(*cmd, a->common);
+  add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_synthesize(*a); });
 }
 

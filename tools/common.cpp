@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "musel/measure/measure.hpp"
+#include "progress.hpp"
 
 namespace musel::cli {
 
@@ -14,10 +15,76 @@ void add_common_options(CLI::App& cmd, common_options& options) {
   cmd.add_flag("-q,--quiet", options.quiet, "Do not print warnings");
 }
 
+void add_max_states_option(CLI::App& cmd, common_options& options) {
+  cmd.add_option("--max-states", options.max_states,
+                 "Stop composing past N states (default: what fits in the memory available)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{4294967294}));
+}
+
+namespace {
+// MemAvailable of /proc/meminfo, in bytes (0 when it cannot be read).
+std::size_t available_memory() {
+  std::ifstream in("/proc/meminfo");
+  for (std::string key; in >> key;) {
+    std::size_t kib = 0;
+    std::string unit;
+    in >> kib >> unit;
+    if (key == "MemAvailable:") return kib * 1024;
+  }
+  return 0;
+}
+}  // namespace
+
+compose_options command_compose_options(const common_options& common,
+                                        std::span<const automaton* const> parts, std::string* why) {
+  compose_options o;
+  o.max_states = common.max_states;
+  if (o.max_states == 0) {
+    double degree = 0.0;
+    for (const automaton* g : parts)
+      degree += g->num_states() ? static_cast<double>(g->num_transitions()) /
+                                      static_cast<double>(g->num_states())
+                                : 0.0;
+    const std::size_t per = bytes_per_state(parts.size(), degree, o.name_states);
+    const std::size_t memory = available_memory();
+    // Three quarters of what is available: the automaton is copied once more after compose.
+    o.max_states = memory ? std::max<std::size_t>(memory / 4 * 3 / per, 1) : 0;
+    if (why && memory)
+      *why = fmt::format(
+          "the default limit, {} states, is what fits in three quarters of the {:.1f} GiB of "
+          "memory available at about {} bytes a state",
+          o.max_states, static_cast<double>(memory) / (1u << 30), per);
+  }
+  return o;
+}
+
+automaton plant_of(const model& m, const std::filesystem::path& model_file,
+                   const common_options* common) {
+  const common_options none;
+  const common_options& c = common ? *common : none;
+  std::vector<const automaton*> parts;
+  for (const automaton& g : m.components) parts.push_back(&g);
+  std::string why;
+  compose_options co = command_compose_options(c, parts, &why);
+  terminal_progress progress("compose", common && !common->quiet);
+  co.on_progress = [&](std::size_t explored, std::size_t found) {
+    progress.count(explored, 0, "states explored", fmt::format("{} found", short_count(found)));
+  };
+  automaton plant;
+  try {
+    plant = build_plant(m, co);
+  } catch (const compose_limit_error& e) {
+    progress.clear();
+    throw model_error(fmt::format("{}: {}{}", model_file.string(), e.what(),
+                                  why.empty() ? "" : " (" + why + ")"));
+  }
+  return plant;
+}
+
 automaton load_plant(const std::filesystem::path& model_file,
-                     const std::optional<std::filesystem::path>& costs_csv) {
-  model m = read_model(model_file);
-  automaton plant = build_plant(m);
+                     const std::optional<std::filesystem::path>& costs_csv,
+                     const common_options* common) {
+  automaton plant = plant_of(read_model(model_file), model_file, common);
   if (costs_csv) apply_costs(plant, read_costs_csv(*costs_csv));
   if (plant.has_costs()) {
     // Name the file the costs came from: "state 'p': ..." alone does not say where to look.

@@ -6,12 +6,14 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <utility>
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
+#include "musel/compose/compose.hpp"
 #include "musel/dcm/client.hpp"
 #include "musel/io/model_file.hpp"
 
@@ -30,6 +32,9 @@ class usage_error : public std::runtime_error {
 struct common_options {
   bool json = false;
   bool quiet = false;
+  /// --max-states of the commands that compose a model (0: the default, what fits in the
+  /// memory available; see default_max_states).
+  std::size_t max_states = 0;
 };
 
 /// Adds --json (and --quiet) to a subcommand.
@@ -38,7 +43,22 @@ void add_common_options(CLI::App& cmd, common_options& options);
 /// The plant of a model file (composed, χ overrides and costs applied), with the costs of
 /// `costs_csv` applied on top when given.
 automaton load_plant(const std::filesystem::path& model_file,
-                     const std::optional<std::filesystem::path>& costs_csv = {});
+                     const std::optional<std::filesystem::path>& costs_csv = {},
+                     const common_options* common = nullptr);
+
+/// build_plant with the command's --max-states (a located error naming the limit and how
+/// far the composition got) and its progress on a terminal.
+automaton plant_of(const model& m, const std::filesystem::path& model_file,
+                   const common_options* common);
+
+/// Adds --max-states N to a command that composes models.
+void add_max_states_option(CLI::App& cmd, common_options& options);
+
+/// The composition options of a command: its --max-states, or what fits in the memory
+/// available for a product of `parts` (about bytes_per_state each); progress on a terminal
+/// unless --quiet. `why` receives how the default was chosen, for the error message.
+compose_options command_compose_options(const common_options& common,
+                                        std::span<const automaton* const> parts, std::string* why);
 
 /// Adds --convention (redistribute or selfloop) to a subcommand; another value is a usage
 /// error (exit 2), as for every option with a fixed set of values.

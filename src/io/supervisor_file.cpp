@@ -67,10 +67,16 @@ state_feedback parse_state_feedback_json(const automaton& plant, const std::stri
 nlohmann::ordered_json state_feedback_to_json(const automaton& plant, const state_feedback& f) {
   validate(plant, f);
   nlohmann::ordered_json enabled = nlohmann::ordered_json::object();
-  for (const controlled_state& c : controlled_states(plant, f)) {
+  // State names are unique: append to the ordered object's vector directly. Its operator[]
+  // searches the keys linearly, which made a 10^6-state policy quadratic (it never finished).
+  using object = nlohmann::ordered_json::object_t;
+  auto& entries = static_cast<object::Container&>(enabled.get_ref<object&>());
+  const std::vector<controlled_state> states = controlled_states(plant, f);
+  entries.reserve(states.size());
+  for (const controlled_state& c : states) {
     nlohmann::ordered_json names = nlohmann::ordered_json::array();
     for (event_id e : c.enabled) names.push_back(plant.events().name(e));
-    enabled[plant.state_name(c.state)] = std::move(names);
+    entries.emplace_back(plant.state_name(c.state), std::move(names));
   }
   nlohmann::ordered_json j;
   j["enabled"] = std::move(enabled);
