@@ -484,6 +484,8 @@ TEST(DcmProtocol, EveryMalformedRequestGetsItsErrorCodeAndChangesNothing) {
       {"", "parse_error"},
       {"   ", "parse_error"},
       {"{\"type\":\"event\",\"event\":\"\xff\xfe\"}", "parse_error"},  // not UTF-8
+      {R"({"type":"stats","id":1e400})", "parse_error"},               // a number beyond a double
+      {R"({"type":"reset","seed":-1e999})", "parse_error"},
       {"[1,2]", "not_an_object"},
       {"\"reset\"", "not_an_object"},
       {"{}", "missing_field"},
@@ -517,6 +519,11 @@ TEST(DcmProtocol, EveryMalformedRequestGetsItsErrorCodeAndChangesNothing) {
     EXPECT_TRUE(j["decision"].is_null());
   }
   EXPECT_EQ(c.session().stats().counts.errors, cases.size());
+  // nlohmann's out_of_range.406 for 1e400 is answered as a parse_error, not with its raw text.
+  const nlohmann::json big = parse(c.handle(R"({"type":"stats","id":1e400})"));
+  EXPECT_EQ(big["message"], "not JSON: number overflow parsing '1e400' (beyond a double)")
+      << big.dump();
+  EXPECT_EQ(big["code"], "parse_error");
   EXPECT_EQ(parse(c.handle(R"({"type":"rest"})"))["message"],
             "unknown request type 'rest' (did you mean 'reset'?)");
   // A final CR (telnet, Windows) is tolerated; unknown members are ignored.

@@ -449,6 +449,11 @@ std::variant<std::string, dcm_connection::deferred> dcm_connection::handle_or_de
       request = json::parse(line);
     } catch (const json::parse_error& e) {
       throw request_error{dcm_error::parse_error, "not JSON: " + without_prefix(e.what())};
+    } catch (const json::out_of_range& e) {
+      // A number beyond a double ({"id":1e400}): nlohmann throws out_of_range.406, not a
+      // parse_error; the line is still not JSON this server can take.
+      throw request_error{dcm_error::parse_error,
+                          "not JSON: " + without_prefix(e.what()) + " (beyond a double)"};
     }
     if (!request.is_object())
       throw request_error{dcm_error::not_an_object,
