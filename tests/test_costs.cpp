@@ -103,14 +103,48 @@ const golden csv_cases[] = {
 
 INSTANTIATE_TEST_SUITE_P(Costs, CsvGolden, ::testing::ValuesIn(csv_cases));
 
-TEST(CostsCsv, ApplyReplacesAllCostsAndZeroesTheRest) {
+TEST(CostsCsv, MissingRowsAreAnErrorNamingTheFirstAndTheCount) {
   automaton g = example_plant("three-state-machine.yaml");
   ASSERT_TRUE(g.has_costs());
-  apply_costs(g, parse_costs_csv("idle,a,0.3\nbusy,f,0.2\n", "c.csv"));
+  try {
+    apply_costs(g, parse_costs_csv("idle,a,0.3\nbusy,f,0.2\n", "c.csv"));
+    FAIL() << "missing rows were accepted";
+  } catch (const parse_error& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "c.csv: no cost for state 'busy', event 'b' and 1 more: 2 of 4 transitions have no "
+              "row (give each one a cost, or pass --missing-costs zero or uniform)");
+  }
+  EXPECT_EQ(cost_of(g, "idle", "a"), 0.5);  // nothing applied
+  // An empty table names its source too.
+  EXPECT_THROW(apply_costs(g, {}, missing_costs::error, "empty.csv"), parse_error);
+}
+
+TEST(CostsCsv, MissingRowsZeroOnRequestAndCounted) {
+  automaton g = example_plant("three-state-machine.yaml");
+  EXPECT_EQ(
+      apply_costs(g, parse_costs_csv("idle,a,0.3\nbusy,f,0.2\n", "c.csv"), missing_costs::zero),
+      2u);
   EXPECT_EQ(cost_of(g, "idle", "a"), 0.3);
   EXPECT_EQ(cost_of(g, "busy", "f"), 0.2);
   EXPECT_EQ(cost_of(g, "busy", "b"), 0.0);
   EXPECT_EQ(cost_of(g, "down", "r"), 0.0);
+}
+
+TEST(CostsCsv, MissingRowsUniformShareWhatIsLeftBelowOneMinusTheta) {
+  automaton g = example_plant("three-state-machine.yaml");
+  EXPECT_EQ(
+      apply_costs(g, parse_costs_csv("idle,a,0.3\nbusy,f,0.2\n", "c.csv"), missing_costs::uniform),
+      2u);
+  EXPECT_EQ(cost_of(g, "idle", "a"), 0.3);
+  EXPECT_DOUBLE_EQ(cost_of(g, "busy", "b"), 0.99 - 0.2);
+  EXPECT_DOUBLE_EQ(cost_of(g, "down", "r"), 0.99);
+  // Nothing left for them: an error, not a negative cost.
+  EXPECT_THROW(apply_costs(g, parse_costs_csv("busy,f,0.995\n", "c.csv"), missing_costs::uniform),
+               parse_error);
+  // A complete table fills nothing.
+  EXPECT_EQ(
+      apply_costs(g, parse_costs_csv("idle,a,0.5\nbusy,b,0.4\nbusy,f,0.1\ndown,r,0.6\n", "c.csv")),
+      0u);
 }
 
 TEST(CostsCsv, ApplyCollectsSeveralErrors) {

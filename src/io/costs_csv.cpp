@@ -214,7 +214,29 @@ std::string to_costs_csv(const automaton& g) {
   return out;
 }
 
-void apply_costs(automaton& g, const std::vector<cost_entry>& costs) {
+std::string to_string(missing_costs m) {
+  switch (m) {
+    case missing_costs::error:
+      return "error";
+    case missing_costs::zero:
+      return "zero";
+    case missing_costs::uniform:
+      return "uniform";
+  }
+  return "error";
+}
+
+missing_costs parse_missing_costs(const std::string& name) {
+  if (name == "error") return missing_costs::error;
+  if (name == "zero") return missing_costs::zero;
+  if (name == "uniform") return missing_costs::uniform;
+  throw model_error(
+      fmt::format("unknown treatment of missing costs {} (known: error, zero, uniform)",
+                  quote_for_message(name)));
+}
+
+std::size_t apply_costs(automaton& g, const std::vector<cost_entry>& costs, missing_costs missing,
+                        std::string source) {
   std::vector<double> values(g.num_transitions(), 0.0);
   std::map<std::size_t, const cost_entry*> given;
   std::vector<diagnostic> errors;
@@ -260,7 +282,51 @@ void apply_costs(automaton& g, const std::vector<cost_entry>& costs) {
     values[i] = e.cost;
   }
   if (!errors.empty()) throw parse_error(std::move(errors));
+
+  // Transitions without a row: never silently 0 (docs/model-format.md, "Event costs").
+  if (source.empty() && !costs.empty()) source = costs.front().where.file;
+  const auto offsets = g.offsets();
+  std::size_t absent = 0;
+  std::size_t first = automaton::npos;
+  state_id first_state = 0;
+  for (state_id q = 0; q < g.num_states(); ++q)
+    for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t)
+      if (!given.contains(t)) {
+        if (absent++ == 0) {
+          first = t;
+          first_state = q;
+        }
+      }
+  if (absent > 0 && missing == missing_costs::error)
+    throw parse_error(diagnostic{
+        source, 0, 0,
+        fmt::format("no cost for state {}, event {}{}: {} of {} transitions have no row (give "
+                    "each one a cost, or pass --missing-costs zero or uniform)",
+                    quote_for_message(g.state_name(first_state)),
+                    quote_for_message(g.events().name(g.transitions()[first].event)),
+                    absent > 1 ? fmt::format(" and {} more", absent - 1) : std::string(), absent,
+                    g.num_transitions())});
+  if (absent > 0 && missing == missing_costs::uniform) {
+    constexpr double theta = 0.01;  // identify's default residue
+    for (state_id q = 0; q < g.num_states(); ++q) {
+      double given_sum = 0.0;
+      std::size_t m = 0;
+      for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t)
+        given.contains(t) ? void(given_sum += values[t]) : void(++m);
+      if (m == 0) continue;
+      const double share = (1.0 - theta - given_sum) / static_cast<double>(m);
+      if (!(share > 0.0))
+        throw parse_error(diagnostic{
+            source, 0, 0,
+            fmt::format("state {}: its given costs sum to {}, which leaves nothing below 1 - "
+                        "{} for its {} transitions without a row (--missing-costs uniform)",
+                        quote_for_message(g.state_name(q)), given_sum, theta, m)});
+      for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t)
+        if (!given.contains(t)) values[t] = share;
+    }
+  }
   g.set_costs(std::move(values));
+  return missing == missing_costs::error ? 0 : absent;
 }
 
 }  // namespace musel

@@ -130,7 +130,7 @@ model read_model(const std::filesystem::path& file) {
                  fmt::format("unknown model format '{}' (known: .yaml, .yml, .json, .gen)", ext)});
 }
 
-automaton build_plant(const model& m) {
+automaton build_plant(const model& m, missing_costs missing, std::size_t* filled) {
   if (m.components.empty()) throw model_error("the model has no automata");
   std::vector<const automaton*> parts;
   for (const automaton& a : m.components) parts.push_back(&a);
@@ -151,7 +151,9 @@ automaton build_plant(const model& m) {
     plant.set_name(m.name.empty() ? fmt::format("{}", fmt::join(names, "||")) : m.name);
   }
   apply_chi_overrides(plant, parts, origin, m);
-  if (!m.costs.empty()) apply_costs(plant, m.costs);
+  std::size_t n = 0;
+  if (!m.costs.empty()) n = apply_costs(plant, m.costs, missing, m.source);
+  if (filled) *filled = n;
   return plant;
 }
 
