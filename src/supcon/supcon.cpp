@@ -29,6 +29,14 @@ std::vector<event_id> spec_events(const automaton& plant, const automaton& spec)
       missing.push_back(st.name(e));
       continue;
     }
+    // Controllability is the plant's: a specification that says otherwise would be supcon'd
+    // against a plant it does not describe, so it is refused rather than ignored.
+    if (!shared && pt.controllable(*p) != st.controllable(e))
+      throw model_error(fmt::format(
+          "supcon: event '{}' is {} in the specification but {} in the plant; declare it the "
+          "same in both (controllability is the plant's)",
+          st.name(e), st.controllable(e) ? "controllable" : "uncontrollable",
+          pt.controllable(*p) ? "controllable" : "uncontrollable"));
     of[*p] = e;
   }
   if (!missing.empty()) {
@@ -56,6 +64,7 @@ struct product {
   std::vector<transition> trans;
   std::vector<std::uint64_t> plant_transition;  // index into plant.transitions(), per transition
   std::vector<unsigned char> bad;
+  std::vector<event_id> bad_event;  // per state: the uncontrollable event the spec refuses
 
   std::vector<state_id> slots;
   unsigned bits = 0;
@@ -97,6 +106,7 @@ struct product {
       const state_id p = plant_state[s], k = spec_state[s];
       const std::size_t row_start = trans.size();
       bool blocked = false;
+      event_id refused = no_event;
       const std::uint64_t first = plant.offsets()[p];
       const auto row = plant.out(p);
       for (std::size_t j = 0; j < row.size(); ++j) {
@@ -106,6 +116,7 @@ struct product {
         if (k2 == no_state) {
           if (!events.controllable(t.event)) {
             blocked = true;
+            refused = t.event;
             break;
           }
           continue;
@@ -118,12 +129,56 @@ struct product {
         plant_transition.resize(row_start);
       }
       bad.push_back(blocked ? 1 : 0);
+      bad_event.push_back(refused);
       offsets.push_back(trans.size());
     }
     slots = {};
   }
 };
 
+}  // namespace
+
+namespace {
+// The sentence of supcon_result::why_empty: the chain from the initial state, at most a few
+// steps shown, to the removal that started it.
+std::string why_empty(const automaton& plant, const automaton& spec, const product& g,
+                      const std::vector<state_id>& pulled_by) {
+  if (plant.initial() == no_state) return "the plant has no initial state";
+  if (spec.initial() == no_state) return "the specification has no initial state";
+  const event_table& events = plant.events();
+  auto name = [&](state_id s) {
+    return fmt::format("({}|{})", plant.state_name(g.plant_state[s]),
+                       spec.state_name(g.spec_state[s]));
+  };
+  std::string chain = name(0);
+  state_id s = 0;
+  std::size_t steps = 0;
+  constexpr std::size_t shown = 6;
+  while (pulled_by[s] != no_state && steps < g.plant_state.size()) {
+    const state_id next = pulled_by[s];
+    event_id e = no_event;
+    for (auto i = g.offsets[s]; i < g.offsets[s + 1]; ++i)
+      if (g.trans[i].target == next && !events.controllable(g.trans[i].event)) {
+        e = g.trans[i].event;
+        break;
+      }
+    if (steps < shown)
+      chain += fmt::format(" --{}--> {}", e == no_event ? "?" : events.name(e), name(next));
+    else if (steps == shown)
+      chain += " --> ...";
+    s = next;
+    ++steps;
+  }
+  if (steps >= shown) chain += fmt::format(" {}", name(s));
+  const std::string start =
+      steps == 0 ? fmt::format("the initial state {}", chain)
+                 : fmt::format("uncontrollable events lead from the initial state: {}", chain);
+  if (g.bad[s] && g.bad_event[s] != no_event)
+    return fmt::format("{}, where the specification refuses the plant's uncontrollable event '{}'",
+                       start, events.name(g.bad_event[s]));
+  return fmt::format("{}{} cannot reach a state marked in both the plant and the specification",
+                     start, steps == 0 ? "" : ", which");
+}
 }  // namespace
 
 supcon_result supcon(const automaton& plant, const automaton& spec) {
@@ -157,6 +212,9 @@ supcon_result supcon(const automaton& plant, const automaton& spec) {
   // coaccessibility is then recomputed on what is left, until nothing changes.
   std::vector<unsigned char> removed(n, 0);
   std::vector<state_id> work;
+  // Why each state went: the removed successor that pulled it out by an uncontrollable event
+  // (no_state: it was bad itself, or could not reach a marked state). For why_empty.
+  std::vector<state_id> pulled_by(n, no_state);
   auto remove = [&](state_id s) {
     if (!removed[s]) {
       removed[s] = 1;
@@ -171,7 +229,10 @@ supcon_result supcon(const automaton& plant, const automaton& spec) {
     while (!work.empty()) {
       const state_id s = work.back();
       work.pop_back();
-      for (auto i = rev_offsets[s]; i < rev_uncontrollable_end[s]; ++i) remove(rev[i]);
+      for (auto i = rev_offsets[s]; i < rev_uncontrollable_end[s]; ++i) {
+        if (!removed[rev[i]]) pulled_by[rev[i]] = s;
+        remove(rev[i]);
+      }
     }
     std::fill(coaccessible.begin(), coaccessible.end(), 0);
     stack.clear();
@@ -248,6 +309,7 @@ supcon_result supcon(const automaton& plant, const automaton& spec) {
   }
   if (m > 0) out.initial = 0;
   r.supervisor = automaton::from_parts(std::move(out));
+  if (m == 0) r.why_empty = why_empty(plant, spec, g, pulled_by);
   return r;
 }
 

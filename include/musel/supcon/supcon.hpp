@@ -1,5 +1,6 @@
 #pragma once
 /// Supremal controllable and nonblocking sublanguage (Ramadge–Wonham supcon).
+#include <string>
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
@@ -11,12 +12,20 @@ struct supcon_result {
   automaton supervisor;
   std::vector<state_id> plant_state;
   std::vector<state_id> spec_state;
+  /// When the supervisor is empty: why, in one sentence. The chain of removals that forced the
+  /// initial state out, by the uncontrollable events that lead from it to where the
+  /// specification refuses an uncontrollable event of the plant (or to a state that cannot
+  /// reach a marked one): "the initial state (idle|empty) can reach, by uncontrollable
+  /// events, (down|full) --break--> ..., where the specification refuses the plant's
+  /// uncontrollable event 'b'". Empty when the supervisor is not.
+  std::string why_empty;
 };
 
 /// supcon(G, K): the trim automaton marking the supremal controllable sublanguage of
 /// Lm(G) ∩ Lm(K) with respect to L(G). Events of G that K does not mention are self-looped in
 /// K. Controllability is taken from the plant's event table. Empty (no states) when the
-/// supremal sublanguage is empty. Throws model_error when K uses an event G does not have.
+/// supremal sublanguage is empty. Throws model_error when K uses an event G does not have, or
+/// declares an event's controllability otherwise than G (with separate event tables).
 ///
 ///     supcon_result s = supcon(factory, buffer_spec);   // 12 states, 24 transitions
 supcon_result supcon(const automaton& plant, const automaton& spec);
