@@ -1031,8 +1031,9 @@ void direct(const pi_matrix& m, std::span<const double> chi, kernels& k, std::ve
     cert = cy;
   }
   if (!std::isfinite(cert.residual)) rep.status = solve_status::failed;
-  // Direct has no tolerance to meet: a successful factorisation is converged.
-  record(rep, cert, std::numeric_limits<double>::infinity());
+  // Direct has no tolerance to meet: a successful factorisation is converged, if its error can
+  // be bounded at all (a row sum that rounds up to 1 leaves 1/(1 − τ) infinite).
+  record(rep, cert, std::numeric_limits<double>::max());
 }
 
 }  // namespace
