@@ -2,12 +2,16 @@
 // extension.
 #include <fcntl.h>
 #include <fmt/format.h>
+#include <signal.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cctype>
 #include <cerrno>
+#include <charconv>
 #include <cstring>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -15,8 +19,11 @@
 #include <vector>
 
 #include "musel/io/dot.hpp"
+#include "musel/io/file_policy.hpp"
+#include "musel/io/format_loss.hpp"
 #include "musel/io/gen.hpp"
 #include "musel/io/model_file.hpp"
+#include "util/files.hpp"
 
 namespace musel {
 
@@ -178,17 +185,111 @@ std::string to_json_model(const automaton& g) {
   return doc.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
 }
 
-void write_file_atomically(const std::filesystem::path& file, const std::string& contents) {
+namespace {
+std::atomic<bool> replace_read_only{false};
+
+// The temporaries being written, for the signal handler: fixed slots of fixed size, each
+// claimed and released by an atomic flag, so that the handler only reads and unlinks.
+constexpr std::size_t temp_slots = 16;
+constexpr std::size_t temp_path_max = 4096;
+struct temp_slot {
+  std::atomic<int> state{0};  // 0 free, 1 being filled, 2 holds a path
+  char path[temp_path_max];
+};
+temp_slot temps[temp_slots];
+
+int register_temp(const std::filesystem::path& p) {
+  const std::string& s = p.native();
+  if (s.size() >= temp_path_max) return -1;
+  for (std::size_t i = 0; i < temp_slots; ++i) {
+    int expected = 0;
+    if (temps[i].state.compare_exchange_strong(expected, 1)) {
+      std::memcpy(temps[i].path, s.c_str(), s.size() + 1);
+      temps[i].state.store(2);
+      return static_cast<int>(i);
+    }
+  }
+  return -1;  // more than 16 at once: not removed on a signal, swept by the next write
+}
+
+void release_temp(int slot) {
+  if (slot >= 0) temps[slot].state.store(0);
+}
+
+extern "C" void remove_temporaries_and_die(int sig) {
+  for (auto& t : temps)
+    if (t.state.load() == 2) ::unlink(t.path);
+  ::signal(sig, SIG_DFL);
+  ::raise(sig);
+}
+
+// Temporaries of `base` in `dir` left by a process that no longer runs (kill -9, a crash).
+void sweep_stale(const std::filesystem::path& dir, const std::string& base) {
+  const std::string prefix = "." + base + ".tmp.";
+  std::error_code ec;
+  for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (!name.starts_with(prefix)) continue;
+    const std::string rest = name.substr(prefix.size());  // PID.N
+    const std::size_t dot = rest.find('.');
+    if (dot == std::string::npos || dot == 0) continue;
+    long pid = 0;
+    const auto [p, perr] = std::from_chars(rest.data(), rest.data() + dot, pid);
+    if (perr != std::errc() || p != rest.data() + dot || pid <= 0) continue;
+    if (pid == ::getpid()) continue;
+    if (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) ::unlink(it->path().c_str());
+  }
+}
+
+// Where writing `name` lands: a symbolic link is written through to what it points at (links
+// followed, relative ones from the link's folder), so the link stays a link.
+std::filesystem::path link_target(const std::filesystem::path& name) {
+  std::filesystem::path p = name;
+  for (int depth = 0; depth < 40; ++depth) {
+    std::error_code ec;
+    if (!std::filesystem::is_symlink(std::filesystem::symlink_status(p, ec))) return p;
+    std::filesystem::path to = std::filesystem::read_symlink(p, ec);
+    if (ec) return p;
+    p = to.is_absolute() ? to : p.parent_path() / to;
+  }
+  throw std::runtime_error(
+      fmt::format("cannot write '{}': too many levels of symbolic links", name.string()));
+}
+}  // namespace
+
+void set_replace_read_only(bool replace) {
+  replace_read_only = replace;
+}
+
+void remove_temporaries_on_signals() {
+  struct sigaction sa {};
+  sa.sa_handler = remove_temporaries_and_die;
+  sigemptyset(&sa.sa_mask);
+  ::sigaction(SIGINT, &sa, nullptr);
+  ::sigaction(SIGTERM, &sa, nullptr);
+}
+
+void write_file_atomically(const std::filesystem::path& name, const std::string& contents) {
+  const std::filesystem::path file = link_target(name);
   auto failure = [&](std::string_view what, int err) {
     return std::runtime_error(
-        fmt::format("cannot write '{}': {}: {}", file.string(), what, std::strerror(err)));
+        fmt::format("cannot write '{}': {}: {}", name.string(), what, std::strerror(err)));
   };
+  // A file being replaced keeps its mode; a read-only one is not replaced unless asked (by
+  // mode bits, so that root is refused too).
+  struct stat old {};
+  const bool replacing = ::stat(file.c_str(), &old) == 0 && S_ISREG(old.st_mode);
+  if (replacing && (old.st_mode & 0222) == 0 && !replace_read_only)
+    throw std::runtime_error(fmt::format(
+        "cannot write '{}': the file is read-only (mode {:o}); pass --force to replace it",
+        name.string(), old.st_mode & 07777));
   const std::string base = file.filename().string();
   if (base.empty() || base == "." || base == "..")
     throw std::runtime_error(fmt::format("cannot write '{}': not a file name", file.string()));
   std::filesystem::path dir = file.parent_path();
   if (dir.empty()) dir = ".";
 
+  sweep_stale(dir, base);
   static std::atomic<unsigned> counter{0};
   std::filesystem::path temp;
   int fd = -1;
@@ -198,6 +299,12 @@ void write_file_atomically(const std::filesystem::path& file, const std::string&
     if (fd < 0 && errno != EEXIST) break;
   }
   if (fd < 0) throw failure("cannot create a temporary file", errno);
+  const int slot = register_temp(temp);
+  struct release {
+    int slot;
+    ~release() { release_temp(slot); }
+  } released{slot};
+  if (replacing) (void)::fchmod(fd, old.st_mode & 07777);
 
   auto abandon = [&](std::string_view what, int err) {
     if (fd >= 0) ::close(fd);
@@ -225,6 +332,30 @@ void write_file_atomically(const std::filesystem::path& file, const std::string&
     ::fsync(dfd);
     ::close(dfd);
   }
+}
+
+void set_max_input_size(std::uint64_t bytes) {
+  detail::set_max_input_size(bytes);
+}
+
+std::uint64_t max_input_size() {
+  return detail::max_input_size();
+}
+
+std::vector<std::string> dropped_by_format(const automaton& g, const std::filesystem::path& file) {
+  std::string ext = file.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  std::vector<std::string> out;
+  if (ext != ".gen") return out;  // YAML and JSON keep everything; DOT draws χ and is no model
+  std::size_t chi = 0;
+  for (state_id q = 0; q < g.num_states(); ++q) chi += g.chi(q) != 0.0;
+  if (chi > 0)
+    out.push_back(fmt::format("chi of {} {} (.gen has no chi; the marking is kept)", chi,
+                              chi == 1 ? "state" : "states"));
+  if (g.has_costs() && g.num_transitions() > 0)
+    out.push_back(fmt::format("the event costs of {} {} (.gen has no costs)", g.num_transitions(),
+                              g.num_transitions() == 1 ? "transition" : "transitions"));
+  return out;
 }
 
 void write_automaton(const automaton& g, const std::filesystem::path& file) {

@@ -1,27 +1,85 @@
 #include "util/files.hpp"
 
+#include <fcntl.h>
+#include <fmt/format.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <atomic>
 #include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 
 #include "musel/error.hpp"
 
 namespace musel::detail {
 
+namespace {
+std::atomic<std::uint64_t> input_limit{std::uint64_t{1} << 30};
+
+std::string bytes_text(std::uint64_t n) {
+  if (n >= (std::uint64_t{1} << 30) && n % (std::uint64_t{1} << 30) == 0)
+    return fmt::format("{} GiB", n >> 30);
+  if (n >= (std::uint64_t{1} << 20) && n % (std::uint64_t{1} << 20) == 0)
+    return fmt::format("{} MiB", n >> 20);
+  return fmt::format("{} bytes", n);
+}
+}  // namespace
+
+void set_max_input_size(std::uint64_t bytes) {
+  input_limit = bytes;
+}
+
+std::uint64_t max_input_size() {
+  return input_limit;
+}
+
 std::string read_file(const std::filesystem::path& file, const std::string& what) {
   auto fail = [&](const std::string& message) {
     throw parse_error(diagnostic{file.string(), 0, 0, message});
   };
-  std::error_code ec;
-  if (std::filesystem::is_directory(file, ec)) fail("is a folder, not " + what);
+  const std::uint64_t limit = input_limit;
+  auto too_big = [&] {
+    fail(fmt::format("{} is larger than the input limit of {} (--max-input-size)", what,
+                     bytes_text(limit)));
+  };
+  // What the name leads to (links followed): a folder, a device or a socket is refused before
+  // it is opened (a link to /dev/zero would otherwise fill memory, a FIFO nobody writes would
+  // hang the open), a regular file over the limit before it is read.
+  struct stat st {};
+  if (::stat(file.c_str(), &st) != 0)
+    fail("cannot open " + what + (errno ? std::string(": ") + std::strerror(errno) : ""));
+  if (S_ISDIR(st.st_mode)) fail("is a folder, not " + what);
+  if (!S_ISREG(st.st_mode) && !S_ISFIFO(st.st_mode)) {
+    const char* kind = S_ISCHR(st.st_mode)    ? "a character device"
+                       : S_ISBLK(st.st_mode)  ? "a block device"
+                       : S_ISSOCK(st.st_mode) ? "a socket"
+                                              : "not a regular file";
+    fail(fmt::format("is {}, not {} (musel reads regular files and pipes)", kind, what));
+  }
+  if (S_ISREG(st.st_mode) && static_cast<std::uint64_t>(st.st_size) > limit) too_big();
   errno = 0;
-  std::ifstream in(file, std::ios::binary);
-  if (!in) fail("cannot open " + what + (errno ? std::string(": ") + std::strerror(errno) : ""));
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) fail("cannot read " + what);
-  return text.str();
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) fail("cannot open " + what + (errno ? std::string(": ") + std::strerror(errno) : ""));
+  std::string text;
+  if (S_ISREG(st.st_mode)) text.reserve(static_cast<std::size_t>(st.st_size));
+  char buffer[1 << 16];
+  for (;;) {
+    const ssize_t n = ::read(fd, buffer, sizeof buffer);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) {
+      const int err = errno;
+      ::close(fd);
+      fail("cannot read " + what + ": " + std::strerror(err));
+    }
+    if (n == 0) break;
+    if (text.size() + static_cast<std::size_t>(n) > limit) {  // a pipe, or a file that grew
+      ::close(fd);
+      too_big();
+    }
+    text.append(buffer, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  return text;
 }
 
 }  // namespace musel::detail
