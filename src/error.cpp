@@ -70,6 +70,24 @@ std::string did_you_mean(const std::string& wanted, const std::vector<std::strin
   return n.empty() ? std::string{} : fmt::format(" (did you mean '{}'?)", n);
 }
 
+std::string printable(std::string_view text) {
+  std::string out;
+  out.reserve(text.size());
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (c < 0x20 || c == 0x7f) {
+      out += fmt::format("\\x{:02x}", c);
+    } else if (c == 0xc2 && i + 1 < text.size() &&
+               static_cast<unsigned char>(text[i + 1]) >= 0x80 &&
+               static_cast<unsigned char>(text[i + 1]) <= 0x9f) {
+      out += fmt::format("\\x{:02x}", static_cast<unsigned char>(text[++i]));  // C1 control
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out;
+}
+
 std::string quote_for_message(std::string_view text) {
   std::string out = "'";
   std::size_t n = 0;

@@ -59,4 +59,11 @@ std::string did_you_mean(const std::string& wanted, const std::vector<std::strin
 /// as \xNN. Example: quote_for_message("a\tb") == "'a\x09b'".
 std::string quote_for_message(std::string_view text);
 
+/// `text` safe to print to a terminal, whole and unquoted: C0 control characters (ESC among
+/// them), DEL and the C1 controls U+0080..U+009F shown as \xNN, so a name cannot move the
+/// cursor, recolour or retitle the terminal of whoever reads it. Every name a person reads in
+/// text output goes through it (`musel info` and the other text reports, warnings, errors).
+/// Example: printable("a\x1b[31mb") == "a\\x1b[31mb".
+std::string printable(std::string_view text);
+
 }  // namespace musel

@@ -1,10 +1,12 @@
 // The JSON encoders of the toolkit's results.
 #include "musel/io/results_json.hpp"
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "musel/error.hpp"
 #include "musel/io/supervisor_file.hpp"
+#include "util/text.hpp"
 
 namespace musel {
 
@@ -30,6 +32,14 @@ nlohmann::json solve_report_json(const solve_report& r) {
           {"iterations", r.iterations},           {"residual", r.residual},
           {"error_bound", r.error_bound},         {"max_row_sum", r.max_row_sum},
           {"ill_conditioned", r.ill_conditioned}, {"seconds", r.seconds}};
+}
+
+std::string measure_csv(const automaton& plant, const measure_result& r) {
+  std::string out = "state,mu,chi,error_bound\n";
+  for (state_id q = 0; q < plant.num_states() && q < r.mu.size(); ++q)
+    out += fmt::format("{},{},{},{}\n", detail::csv_field(plant.state_name(q)), r.mu[q],
+                       plant.chi(q), r.report.error_bound);
+  return out;
 }
 
 nlohmann::json measure_to_json(const automaton& plant, const measure_result& r) {

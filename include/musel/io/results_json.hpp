@@ -23,6 +23,10 @@ nlohmann::json solve_report_json(const solve_report& r);
 /// Throws model_error for a plant without initial state.
 nlohmann::json measure_to_json(const automaton& plant, const measure_result& r);
 
+/// The measure as CSV for spreadsheets and scripts: a header `state,mu,chi,error_bound`, then
+/// one row per state (the bound is the solve's certified ‖μ − μ̂‖∞, the same on every row).
+std::string measure_csv(const automaton& plant, const measure_result& r);
+
 /// {"k", "mu_initial", "changed", "largest_change", "largest_decrease", "solve":
 /// {"iterations", "seconds"}, "improve": {"seconds"}}.
 nlohmann::json synthesis_iteration_json(const synthesis_iteration& it);
