@@ -47,6 +47,30 @@ if(TARGET musel_cli)
                      -DWORKDIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_golden.cmake)
   endforeach()
 endif()
+# Every numeric option of every command: a range in --help, -1 and huge values refused (exit 2,
+# one line), the ends of the range accepted.
+if(TARGET musel_cli)
+  find_package(Python3 COMPONENTS Interpreter REQUIRED)
+  add_test(NAME cli_numeric_options
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_numeric_options.py
+                   $<TARGET_FILE:musel_cli>)
+  set_tests_properties(cli_numeric_options PROPERTIES TIMEOUT 600)
+  # With --json, a failure is one JSON object on stdout too, for every command that has --json.
+  add_test(NAME cli_json_failures
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_json_failures.py
+                   $<TARGET_FILE:musel_cli> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli_json_failures PROPERTIES TIMEOUT 600)
+  # SIGTERM during a write leaves no temporary; kill -9's is swept by the next write.
+  add_test(NAME cli_signal_temporaries
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_signal_temporaries.sh
+                   $<TARGET_FILE:musel_cli> ${CMAKE_CURRENT_BINARY_DIR}/signal-scratch)
+  set_tests_properties(cli_signal_temporaries PROPERTIES TIMEOUT 300)
+  # Read-only targets, kept modes, links, output = input, pipes and the input size limit.
+  add_test(NAME cli_output_files
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_output_files.sh
+                   $<TARGET_FILE:musel_cli> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/output-files-scratch)
+endif()
 musel_add_test(test_synth test_synth.cpp)
 musel_add_test(test_prism test_prism.cpp)
 musel_add_test(test_reachability test_reachability.cpp)

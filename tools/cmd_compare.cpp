@@ -28,7 +28,7 @@ struct compare_args {
 
 void run_compare(const compare_args& a) {
   const convention conv = parse_convention(a.convention);
-  automaton plant = load_plant(a.model, a.costs);
+  automaton plant = load_plant(a.model, a.costs, a.common);
   if (plant.initial() == no_state)
     throw model_error(a.model.string() + ": the plant has no initial state");
   std::vector<compared_loop> loops;
@@ -102,13 +102,13 @@ void register_compare(CLI::App& app) {
   cmd->add_option("supervisors", a->supervisors,
                   "Supervisors: model files (run beside the plant) or policy JSON from "
                   "'musel synthesize --json'");
-  cmd->add_option("--costs", a->costs,
-                  "CSV of event costs state,event,cost (overrides the model's)");
+  add_costs_options(*cmd, a->costs, a->common,
+                    "CSV of event costs state,event,cost (overrides the model's)");
   add_convention_option(*cmd, a->convention, "redistribute or selfloop");
   cmd->add_flag("--open-loop", a->open_loop, "Include the unsupervised plant");
   cmd->add_flag("--optimal", a->optimal, "Include the optimal supervisor (synthesised)");
   cmd->add_flag("--paper", a->paper, "Include the paper's supervisor (synthesised)");
-  cmd->add_option("--tolerance", a->tolerance, "Slack of the dominance test")
+  add_real_option(*cmd, "--tolerance", a->tolerance, "Slack of the dominance test", {0.0, 1.0})
       ->capture_default_str();
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_compare(*a); });

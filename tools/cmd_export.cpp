@@ -35,7 +35,10 @@ void run_export(const export_args& a) {
   if (a.mdp && a.format != "prism") throw usage_error("--mdp needs --format prism");
   if (!a.mdp && (a.single || a.allow_deadlock))
     throw usage_error("--single and --allow-deadlock shape the decision process of --mdp");
-  automaton plant = load_plant(a.model, a.costs);
+  // The PRISM files are PREFIX.tra and so on: the prefix itself is checked, as the other
+  // formats' file.
+  check_output(a.output, inputs_of(a.model, a.costs, a.supervisor_file), a.common);
+  automaton plant = load_plant(a.model, a.costs, a.common);
 
   std::optional<closed_loop> cl;
   if (a.supervisor_file) cl = apply(plant, read_supervisor(plant, *a.supervisor_file), conv);
@@ -70,7 +73,7 @@ void run_export(const export_args& a) {
       if (out.extension() != "." + a.format && !(a.format == "yaml" && out.extension() == ".yml"))
         throw usage_error(fmt::format("--format {} does not match the extension of '{}'", a.format,
                                       out.string()));
-      write_output(chain, out);
+      write_output(chain, out, a.common);
       written.push_back(out);
     }
     if (written.empty()) written.push_back(a.output);
@@ -110,8 +113,8 @@ void register_export(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "export", "Export a plant, closed loop or decision process (PRISM explicit files, ...)");
   cmd->add_option("model", a->model, "Model file (.yaml, .json, .gen)")->required();
-  cmd->add_option("--costs", a->costs,
-                  "CSV of event costs state,event,cost (overrides the model's)");
+  add_costs_options(*cmd, a->costs, a->common,
+                    "CSV of event costs state,event,cost (overrides the model's)");
   cmd->add_option("--supervisor", a->supervisor_file,
                   "Export the closed loop of this supervisor (model file or policy JSON)");
   cmd->add_flag("--mdp", a->mdp, "Export the plant's decision process as an MDP (prism only)");
@@ -120,7 +123,8 @@ void register_export(CLI::App& app) {
   cmd->add_flag("--allow-deadlock", a->allow_deadlock,
                 "MDP: also the choice that disables everything at states without "
                 "uncontrollable events");
-  cmd->add_option("--max-choices", a->max_choices, "MDP: most choices per state")
+  add_whole_option(*cmd, "--max-choices", a->max_choices, "MDP: most choices per state", 1,
+                   1u << 20)
       ->capture_default_str();
   cmd->add_option("--format", a->format, "prism, yaml, json, gen or dot")
       ->check(CLI::IsMember({"prism", "yaml", "json", "gen", "dot"}))
@@ -128,6 +132,7 @@ void register_export(CLI::App& app) {
   cmd->add_option("-o,--output", a->output,
                   "Output file (for prism: the prefix of .tra, .lab, .srew and .pm/.nm)")
       ->required();
+  add_output_options(*cmd, a->common);
   cmd->add_flag("--split-rewards", a->split_rewards,
                 "prism: also write χ⁺ and χ⁻ as .pos.srew and .neg.srew");
   add_common_options(*cmd, a->common);

@@ -30,8 +30,11 @@ void print_identification(const identification& id, const identify_options& o) {
   std::cout << fmt::format(
       "replayed {} missions, {} events ({} restarts from the initial state); theta {}\n",
       id.missions, id.events, id.resyncs, id.theta);
-  std::cout << fmt::format("visited {} of {} states; fewest visits {}",
-                           g.num_states() - id.unvisited.size(), g.num_states(), id.min_visits());
+  std::cout << fmt::format(
+      "visited {} of {} states ({} with the fallback costs '{}'); fewest "
+      "visits {}",
+      g.num_states() - id.unvisited.size(), g.num_states(), id.unvisited.size(),
+      to_string(o.fallback), id.min_visits());
   if (id.min_visits())
     std::cout << fmt::format(" (Hoeffding accuracy {:.4f} at confidence {})", id.worst_epsilon(),
                              1.0 - id.alpha);
@@ -48,22 +51,23 @@ void print_identification(const identification& id, const identify_options& o) {
   std::cout << "\nvisits per state (most visited first), Hoeffding accuracy:\n";
   for (state_id q : order) {
     if (id.visits[q] == 0) continue;
-    std::cout << fmt::format("  {:>8}  {:.4f}  {}\n", id.visits[q], id.epsilon[q], g.state_name(q));
+    std::cout << fmt::format("  {:>8}  {:.4f}  {}\n", id.visits[q], id.epsilon[q],
+                             printable(g.state_name(q)));
   }
   if (!id.unmodelled.empty()) {
     std::cout << fmt::format("\nunmodelled events ({}; counted into theta of their state):\n",
                              id.unmodelled.size());
     for (const auto& u : id.unmodelled)
-      std::cout << fmt::format("  {:>8}  {} at {}{} (first on line {})\n", u.count, u.event,
-                               g.state_name(u.state), u.in_alphabet ? "" : " [not a model event]",
-                               u.first_line);
+      std::cout << fmt::format("  {:>8}  {} at {}{} (first on line {})\n", u.count,
+                               printable(u.event), printable(g.state_name(u.state)),
+                               u.in_alphabet ? "" : " [not a model event]", u.first_line);
   }
   if (!id.unvisited.empty()) {
     std::cout << fmt::format("\nunvisited states ({}; fallback '{}'):\n", id.unvisited.size(),
                              to_string(o.fallback));
     const std::size_t limit = 30;
     for (std::size_t i = 0; i < id.unvisited.size() && i < limit; ++i)
-      std::cout << "  " << g.state_name(id.unvisited[i]) << '\n';
+      std::cout << "  " << printable(g.state_name(id.unvisited[i])) << '\n';
     if (id.unvisited.size() > limit)
       std::cout << fmt::format("  ... and {} more (--json lists them all)\n",
                                id.unvisited.size() - limit);
@@ -89,14 +93,28 @@ struct identify_args {
 };
 
 void run_identify(const identify_args& a) {
-  automaton plant = build_plant(read_model(a.model));
+  check_output(a.output, {a.model, a.traces}, a.common);
+  check_output(a.history, {a.model, a.traces}, a.common);
+  automaton plant = load_structure(a.model);
   identify_options o;
   o.theta = a.theta;
   o.alpha = a.alpha;
   o.restart_each_line = a.restart;
   o.fallback = parse_unvisited_fallback(a.fallback);
   for (const auto& t : a.track) o.track.push_back(split_entry(t));
-  identification id = identify(plant, read_traces(a.traces), o);
+  const std::vector<mission_trace> traces = read_traces(a.traces);
+  std::size_t events = 0;
+  for (const mission_trace& m : traces) events += m.events.size();
+  if (events == 0)
+    throw model_error(fmt::format(
+        "{}: no events ({} missions): nothing to identify the costs from, every state would get "
+        "the fallback '{}'",
+        a.traces.string(), traces.size(), a.fallback));
+  identification id = identify(plant, traces, o);
+  if (!id.unvisited.empty())
+    warn(a.common, fmt::format("{} of {} states were never visited: their costs are the "
+                               "fallback '{}' (--unvisited)",
+                               id.unvisited.size(), plant.num_states(), a.fallback));
   if (a.output) write_file_atomically(*a.output, to_costs_csv(id.plant));
   if (a.history) write_file_atomically(*a.history, history_csv(id));
   for (const auto& u : id.unmodelled)
@@ -116,6 +134,8 @@ void run_identify(const identify_args& a) {
                                full_rows));
   if (a.common.json) {
     nlohmann::json j = identification_to_json(id);
+    j["fallback"] = a.fallback;
+    j["fallback_states"] = id.unvisited.size();
     j["model"] = a.model.string();
     j["traces"] = a.traces.string();
     if (a.output) j["output"] = a.output->string();
@@ -137,9 +157,11 @@ void register_identify(CLI::App& app) {
   cmd->add_option("model", a->model, "Model file (.yaml, .json, .gen)")->required();
   cmd->add_option("traces", a->traces, "Trace file: one mission per line, events by name")
       ->required();
-  cmd->add_option("--theta", a->theta, "Residue kept at every state for unmodelled events")
+  add_real_option(*cmd, "--theta", a->theta, "Residue kept at every state for unmodelled events",
+                  {0.0, 1.0, false, true})
       ->capture_default_str();
-  cmd->add_option("--alpha", a->alpha, "Confidence 1 - alpha of the Hoeffding accuracies")
+  add_real_option(*cmd, "--alpha", a->alpha, "Confidence 1 - alpha of the Hoeffding accuracies",
+                  {0.0, 1.0, true, true})
       ->capture_default_str();
   cmd->add_flag("--restart-each-line", a->restart,
                 "Each line is a walk from the initial state; its end is an exit from the model");
@@ -150,6 +172,7 @@ void register_identify(CLI::App& app) {
                   "STATE:EVENT whose convergence goes to --history (default: six busy entries)");
   cmd->add_option("-o,--output", a->output, "Write the costs as CSV state,event,cost");
   cmd->add_option("--history", a->history, "Write the convergence of tracked entries as CSV");
+  add_output_options(*cmd, a->common, false);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_identify(*a); });
 }

@@ -1,10 +1,13 @@
 // musel measure: the language measure μ = (I − Π)⁻¹ χ of a plant.
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <iostream>
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/error.hpp"
 #include "musel/io/results_json.hpp"
 #include "musel/measure/measure.hpp"
 
@@ -18,6 +21,8 @@ struct measure_args {
   double tolerance = 1e-12;
   std::size_t max_iterations = 100000;
   std::vector<std::string> only_states;
+  bool all = false;
+  std::optional<std::filesystem::path> csv;
   common_options common;
 };
 
@@ -26,7 +31,8 @@ void run_measure(const measure_args& a) {
   options.method = parse_solver_method(a.solver);
   options.tolerance = a.tolerance;
   options.max_iterations = a.max_iterations;
-  automaton plant = load_plant(a.model, a.costs);
+  check_output(a.csv, inputs_of(a.model, a.costs), a.common);
+  automaton plant = load_plant(a.model, a.costs, a.common);
   if (plant.initial() == no_state)
     throw model_error(a.model.string() + ": the plant has no initial state");
   measure_result r = measure(plant, options);
@@ -38,46 +44,71 @@ void run_measure(const measure_args& a) {
     if (!s) throw usage_error(fmt::format("--state: no state '{}' in {}", name, a.model.string()));
     shown.push_back(*s);
   }
+  // A bound that cannot be certified (a row sum that rounds up to 1) is a failure that says
+  // where, not "certified error <= inf" and exit 0.
+  std::string uncertified;
+  if (!std::isfinite(rep.error_bound) && rep.status != solve_status::failed) {
+    const std::vector<double> totals = total_costs(plant);
+    const auto worst =
+        static_cast<state_id>(std::max_element(totals.begin(), totals.end()) - totals.begin());
+    uncertified = fmt::format(
+        "{}: the error of mu cannot be certified: the costs of state {} sum to {} (1 - {:.3g}), "
+        "too close to 1 for a finite bound 1/(1 - tau) in double precision; lower them",
+        a.model.string(), quote_for_message(plant.state_name(worst)), number(totals[worst]),
+        1.0 - totals[worst]);
+  }
   if (rep.ill_conditioned)
     warn(a.common, fmt::format("largest row sum of Pi is {} (within 1e-6 of 1): the system is "
                                "ill-conditioned and mu may be inaccurate",
                                rep.max_row_sum));
-  if (rep.status != solve_status::converged)
+  if (rep.status != solve_status::converged && uncertified.empty())
     warn(a.common,
          fmt::format("solver {} {} after {} iterations (error bound {:.3g})", to_string(rep.method),
                      to_string(rep.status), rep.iterations, rep.error_bound));
 
   const state_id q0 = plant.initial();
+  if (a.csv && uncertified.empty()) write_file_atomically(*a.csv, measure_csv(plant, r));
   if (a.common.json) {
     nlohmann::json j = measure_to_json(plant, r);
     j["model"] = a.model.string();
+    if (a.csv) j["csv"] = a.csv->string();
     print_json(j);
+    if (!uncertified.empty()) throw model_error(uncertified);
     if (rep.status != solve_status::converged) throw model_error("the solve did not converge");
     return;
   }
+  if (!uncertified.empty()) throw model_error(uncertified);
 
   std::cout << fmt::format("{}: {} states, {} transitions, initial state '{}'\n",
-                           plant.name().empty() ? a.model.string() : plant.name(),
-                           plant.num_states(), plant.num_transitions(), plant.state_name(q0));
+                           printable(plant.name().empty() ? a.model.string() : plant.name()),
+                           plant.num_states(), plant.num_transitions(),
+                           printable(plant.state_name(q0)));
   std::cout << fmt::format(
       "solver: {} ({}), {} iterations, residual {:.3g}, certified error <= {:.3g}, max row sum "
       "{:.6g}\n\n",
       to_string(rep.method), to_string(rep.status), rep.iterations, rep.residual, rep.error_bound,
       rep.max_row_sum);
+  std::size_t left_out = 0;
   if (shown.empty()) {
-    const std::size_t limit = 60;
+    const std::size_t limit = a.all ? plant.num_states() : 60;
     for (state_id s = 0; s < plant.num_states() && s < limit; ++s) shown.push_back(s);
-    if (plant.num_states() > limit)
-      std::cerr << fmt::format("musel: showing the first {} of {} states (--json gives all)\n",
-                               limit, plant.num_states());
+    left_out = plant.num_states() - shown.size();
   }
   std::size_t width = 5;
-  for (state_id s : shown) width = std::max(width, plant.state_name(s).size());
+  for (state_id s : shown) width = std::max(width, printable(plant.state_name(s)).size());
   std::cout << fmt::format("{:<{}}  {:>8}  {:>16}\n", "state", width, "chi", "mu");
   for (state_id s : shown)
-    std::cout << fmt::format("{:<{}}  {:>8}  {:>16.12g}\n", plant.state_name(s), width,
+    std::cout << fmt::format("{:<{}}  {:>8}  {:>16.12g}\n", printable(plant.state_name(s)), width,
                              number(plant.chi(s)), r.mu[s]);
-  std::cout << fmt::format("\nmu({}) = {:.12g}\n", plant.state_name(q0), r.mu[q0]);
+  if (left_out > 0)
+    std::cout << fmt::format(
+        "... {} more states left out (--all shows them, --csv FILE writes "
+        "every state)\n",
+        left_out);
+  std::cout << fmt::format("\nmu({}) = {:.12g}\n", printable(plant.state_name(q0)), r.mu[q0]);
+  if (a.csv)
+    std::cout << fmt::format("mu of {} states written to {}\n", plant.num_states(),
+                             a.csv->string());
   if (rep.status != solve_status::converged) throw model_error("the solve did not converge");
 }
 }  // namespace
@@ -86,16 +117,21 @@ void register_measure(CLI::App& app) {
   auto a = std::make_shared<measure_args>();
   CLI::App* cmd = app.add_subcommand("measure", "Compute the language measure mu of a plant");
   cmd->add_option("model", a->model, "Model file (.yaml, .json, .gen)")->required();
-  cmd->add_option("--costs", a->costs,
-                  "CSV of event costs state,event,cost (overrides the model's)");
+  add_costs_options(*cmd, a->costs, a->common,
+                    "CSV of event costs state,event,cost (overrides the model's)");
   cmd->add_option("--solver", a->solver, "auto, direct, gauss-seidel or bicgstab")
       ->check(CLI::IsMember({"auto", "direct", "gauss-seidel", "bicgstab"}))
       ->capture_default_str();
-  cmd->add_option("--tolerance", a->tolerance, "Certified error target of iterative solvers")
+  add_real_option(*cmd, "--tolerance", a->tolerance, "Certified error target of iterative solvers",
+                  {0.0, 1.0, true, false})
       ->capture_default_str();
-  cmd->add_option("--max-iterations", a->max_iterations, "Iteration cap of iterative solvers")
+  add_whole_option(*cmd, "--max-iterations", a->max_iterations,
+                   "Iteration cap of iterative solvers", 1, 1000000000)
       ->capture_default_str();
   cmd->add_option("--state", a->only_states, "Only show these states (repeatable)");
+  cmd->add_flag("--all", a->all, "Show every state (default: the first 60)");
+  cmd->add_option("--csv", a->csv, "Write state,mu,chi,error_bound of every state as CSV");
+  add_output_options(*cmd, a->common, false);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_measure(*a); });
 }

@@ -20,7 +20,7 @@ void print_summary_line(const std::string& what, const automaton& g) {
                            g.num_states(), g.num_transitions(), g.alphabet().size(),
                            g.num_marked());
   if (g.initial() != no_state)
-    std::cout << fmt::format(", initial '{}'", g.state_name(g.initial()));
+    std::cout << fmt::format(", initial '{}'", printable(g.state_name(g.initial())));
   std::cout << '\n';
 }
 
@@ -42,8 +42,7 @@ struct info_args {
 
 void run_info(const info_args& a) {
   model m = read_model(a.model);
-  automaton plant = build_plant(m);
-  if (a.costs) apply_costs(plant, read_costs_csv(*a.costs));
+  automaton plant = load_plant(m, a.costs, a.common);
   const auto acc = accessible_states(plant);
   const auto coacc = coaccessible_states(plant);
   std::size_t n_acc = 0, n_coacc = 0, n_trim = 0;
@@ -56,6 +55,12 @@ void run_info(const info_args& a) {
   for (event_id e : plant.alphabet())
     (plant.events().controllable(e) ? controllable : uncontrollable)
         .push_back(plant.events().name(e));
+  // The JSON has the names as they are (JSON escapes control characters); text gets printable.
+  auto shown = [](const std::vector<std::string>& names) {
+    std::vector<std::string> out;
+    for (const auto& n : names) out.push_back(printable(n));
+    return out;
+  };
   std::optional<double> tau;
   if (plant.has_costs()) {
     validate_costs(plant);
@@ -76,15 +81,15 @@ void run_info(const info_args& a) {
     print_json(j);
     return;
   }
-  std::cout << fmt::format("model '{}' ({})\n", m.name, a.model.string());
+  std::cout << fmt::format("model '{}' ({})\n", printable(m.name), printable(a.model.string()));
   for (const auto& c : m.components)
-    print_summary_line(fmt::format("  component '{}'", c.name()), c);
+    print_summary_line(fmt::format("  component '{}'", printable(c.name())), c);
   print_summary_line("plant", plant);
   std::cout << fmt::format("  accessible {}, coaccessible {}, trim {}\n", n_acc, n_coacc, n_trim);
   std::cout << fmt::format("  controllable events ({}): {}\n", controllable.size(),
-                           fmt::join(controllable, " "));
+                           fmt::join(shown(controllable), " "));
   std::cout << fmt::format("  uncontrollable events ({}): {}\n", uncontrollable.size(),
-                           fmt::join(uncontrollable, " "));
+                           fmt::join(shown(uncontrollable), " "));
   if (tau)
     std::cout << fmt::format("  event costs: yes, largest row sum {:.6g}\n", *tau);
   else
@@ -99,13 +104,14 @@ struct compose_args {
 };
 
 void run_compose(const compose_args& a) {
+  check_output(a.output, a.files, a.common);
   std::vector<automaton> parts = components_of(a.files);
   std::vector<const automaton*> ptrs;
   for (const auto& p : parts) ptrs.push_back(&p);
   compose_options options;
   options.name_states = !a.no_names;
   composition c = compose(ptrs, options);
-  if (a.output) write_output(c.plant, *a.output);
+  if (a.output) write_output(c.plant, *a.output, a.common);
   if (a.common.json) {
     nlohmann::json j = automaton_summary_json(c.plant);
     j["components"] = parts.size();
@@ -125,12 +131,29 @@ struct supcon_args {
 };
 
 void run_supcon(const supcon_args& a) {
-  automaton plant = build_plant(read_model(a.plant));
-  automaton spec = build_plant(read_model(a.spec));
-  supcon_result r = supcon(plant, spec);
+  check_output(a.output, {a.plant, a.spec}, a.common);
+  automaton plant = load_structure(a.plant);
+  automaton spec = load_structure(a.spec);
+  supcon_result r = [&] {
+    try {
+      return supcon(plant, spec);
+    } catch (const model_error& e) {
+      // Name both files: "event 'x' is uncontrollable in the specification" alone does not say
+      // which files to compare.
+      throw model_error(fmt::format(
+          "{} (plant), {} (specification): {}", a.plant.string(), a.spec.string(),
+          std::string_view(e.what()).starts_with("supcon: ") ? e.what() + 8 : e.what()));
+    }
+  }();
+  // Empty: one error that says why, and nothing written (an empty supervisor file would only
+  // fail later, where it is used).
   if (r.supervisor.num_states() == 0)
-    warn(a.common, "the supremal controllable sublanguage is empty: no supervisor exists");
-  if (a.output) write_output(r.supervisor, *a.output);
+    throw model_error(fmt::format(
+        "{} (plant), {} (specification): no supervisor exists (the "
+        "supremal controllable sublanguage is empty): {}{}",
+        a.plant.string(), a.spec.string(), r.why_empty,
+        a.output ? fmt::format("; {} not written", a.output->string()) : std::string()));
+  if (a.output) write_output(r.supervisor, *a.output, a.common);
   if (a.common.json) {
     nlohmann::json j = automaton_summary_json(r.supervisor);
     j["plant"] = automaton_summary_json(plant);
@@ -143,7 +166,6 @@ void run_supcon(const supcon_args& a) {
     print_summary_line("supervisor", r.supervisor);
     if (a.output) std::cout << fmt::format("written to {}\n", a.output->string());
   }
-  if (r.supervisor.num_states() == 0) throw model_error("no supervisor: supcon is empty");
 }
 
 struct convert_args {
@@ -154,8 +176,9 @@ struct convert_args {
 };
 
 void run_convert(const convert_args& a) {
-  automaton plant = load_plant(a.input, a.costs);
-  write_output(plant, a.output);
+  check_output(a.output, inputs_of(a.input, a.costs), a.common);
+  automaton plant = load_plant(a.input, a.costs, a.common);
+  write_output(plant, a.output, a.common);
   if (a.common.json) {
     nlohmann::json j = automaton_summary_json(plant);
     j["output"] = a.output.string();
@@ -171,7 +194,7 @@ void register_info(CLI::App& app) {
   auto a = std::make_shared<info_args>();
   CLI::App* cmd = app.add_subcommand("info", "Describe a model: components, plant, events, costs");
   cmd->add_option("model", a->model, "Model file (.yaml, .json, .gen)")->required();
-  cmd->add_option("--costs", a->costs, "CSV of event costs state,event,cost");
+  add_costs_options(*cmd, a->costs, a->common, "CSV of event costs state,event,cost");
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_info(*a); });
 }
@@ -183,6 +206,7 @@ void register_compose(CLI::App& app) {
   cmd->add_option("files", a->files, "Model files")->required();
   cmd->add_option("-o,--output", a->output, "Write the result (.yaml, .json, .gen, .dot)");
   cmd->add_flag("--no-names", a->no_names, "Do not name product states (large products)");
+  add_output_options(*cmd, a->common);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_compose(*a); });
 }
@@ -195,6 +219,7 @@ void register_supcon(CLI::App& app) {
   cmd->add_option("spec", a->spec, "Specification model file (components are composed)")
       ->required();
   cmd->add_option("-o,--output", a->output, "Write the supervisor (.yaml, .json, .gen, .dot)");
+  add_output_options(*cmd, a->common);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_supcon(*a); });
 }
@@ -206,7 +231,8 @@ void register_convert(CLI::App& app) {
   cmd->add_option("input", a->input, "Model file (a multi-component model is composed)")
       ->required();
   cmd->add_option("output", a->output, "Output file (.yaml, .yml, .json, .gen, .dot)")->required();
-  cmd->add_option("--costs", a->costs, "CSV of event costs to include");
+  add_costs_options(*cmd, a->costs, a->common, "CSV of event costs to include");
+  add_output_options(*cmd, a->common);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_convert(*a); });
 }

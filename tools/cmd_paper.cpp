@@ -31,8 +31,6 @@ struct paper_args {
 };
 
 void run_paper_command(const paper_args& a) {
-  if (a.threads == 0) throw usage_error("--threads must be at least 1");
-  if (a.learn_missions == 0) throw usage_error("--learn-missions must be at least 1");
   const bool show = !a.common.quiet;
   const bool terminal = ::isatty(STDERR_FILENO) != 0;
   bool counter_open = false;  // a counter line waiting for its newline
@@ -124,12 +122,15 @@ void register_paper(CLI::App& app) {
   cmd->add_option("--robot", a->robot,
                   "Scenario folder with plant.yaml, scenario.yaml, spec-s1.yaml, spec-s2.yaml")
       ->capture_default_str();
-  cmd->add_option("--seed", a->seed,
-                  "Seed of the evaluation missions (identification: +1, Q-learning: +2)")
+  add_whole_option(*cmd, "--seed", a->seed,
+                   "Seed of the evaluation missions (identification: +1, Q-learning: +2)", 0,
+                   std::numeric_limits<std::uint64_t>::max())
       ->capture_default_str();
-  cmd->add_option("--learn-missions", a->learn_missions, "Missions Q-learning learns from")
+  add_whole_option(*cmd, "--learn-missions", a->learn_missions, "Missions Q-learning learns from",
+                   1, 10000000)
       ->capture_default_str();
-  cmd->add_option("--threads", a->threads, "Worker threads (results do not depend on it)")
+  add_whole_option(*cmd, "--threads", a->threads, "Worker threads (results do not depend on it)", 1,
+                   1024)
       ->capture_default_str();
   cmd->add_option("--out", a->out, "Folder for report.md, the CSVs and the figures")
       ->capture_default_str();
@@ -147,8 +148,10 @@ void register_paper(CLI::App& app) {
                   "Arena with a change for the adaptation experiment on physics (default: "
                   "ROBOT_DIR/arena-drift.yaml)");
   cmd->add_flag("--no-adaptation", a->no_adaptation, "Leave the adaptation experiment out");
-  cmd->add_option("--stationary-missions", a->stationary_missions,
-                  "Missions of the adaptation experiment's stationary run (false redesigns)")
+  add_whole_option(*cmd, "--stationary-missions", a->stationary_missions,
+                   "Missions of the adaptation experiment's stationary run (false redesigns; 0: "
+                   "none)",
+                   0, 10000000)
       ->capture_default_str();
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_paper_command(*a); });

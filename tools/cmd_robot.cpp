@@ -46,11 +46,10 @@ struct simulate_args {
 };
 
 void run_simulate(const simulate_args& a) {
-  automaton plant = build_plant(read_model(a.model));
+  const automaton plant = load_plant(a.model, a.costs, a.common);
   simulator sim(read_scenario(a.scenario_file), plant);
   const convention conv = parse_convention(a.convention);
-  automaton costed = plant;
-  if (a.costs) apply_costs(costed, read_costs_csv(*a.costs));
+  const automaton& costed = plant;
   contender c;
   if (a.supervisor_file) {
     supervisor s = read_supervisor(plant, *a.supervisor_file);
@@ -113,16 +112,13 @@ struct evaluate_args {
 };
 
 void run_evaluate(const evaluate_args& a) {
-  automaton plant = build_plant(read_model(a.model));
+  automaton plant = load_structure(a.model);  // its costs are identified, or --costs'
   simulator sim(read_scenario(a.scenario_file), plant);
   simulator_engine engine(sim);
 
   experiment_options o;
   o.conv = parse_convention(a.convention);
-  if (a.costs) {
-    o.costed_plant = plant;
-    apply_costs(*o.costed_plant, read_costs_csv(*a.costs));
-  }
+  if (a.costs) o.costed_plant = load_plant(a.model, a.costs, a.common);
   o.identify_missions = a.identify_missions;
   o.identify_seed = a.identify_seed.value_or(a.seed + 1);
   o.identify.theta = a.theta;
@@ -132,7 +128,7 @@ void run_evaluate(const evaluate_args& a) {
   std::vector<std::string> spec_files;
   for (const auto& text : a.specs) {
     auto [name, file] = split_named(text);
-    o.specs.emplace_back(name, build_plant(read_model(file)));
+    o.specs.emplace_back(name, load_structure(file));
     spec_files.push_back(file.string());
   }
   for (const auto& text : a.supervisors) {
@@ -230,10 +226,14 @@ void register_simulate(CLI::App& app) {
   cmd->add_option("model", a->model, "Plant model the events are reported to")->required();
   cmd->add_option("--supervisor", a->supervisor_file,
                   "Policy JSON (musel synthesize) or supervisor model; default: the open plant");
-  cmd->add_option("--costs", a->costs, "Event costs CSV, to report mu at the initial state");
+  add_costs_options(*cmd, a->costs, a->common,
+                    "Event costs CSV, to report mu at the initial state");
   add_convention_option(*cmd, a->convention, "redistribute or selfloop (for mu)");
-  cmd->add_option("--missions", a->missions, "Number of missions")->capture_default_str();
-  cmd->add_option("--seed", a->seed, "Seed of the random streams")->capture_default_str();
+  add_whole_option(*cmd, "--missions", a->missions, "Number of missions", 1, 10000000)
+      ->capture_default_str();
+  add_whole_option(*cmd, "--seed", a->seed, "Seed of the random streams", 0,
+                   std::numeric_limits<std::uint64_t>::max())
+      ->capture_default_str();
   cmd->add_option("--trace", a->trace, "Write the event traces, one mission per line");
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_simulate(*a); });
@@ -247,22 +247,28 @@ void register_evaluate(CLI::App& app) {
   cmd->add_option("scenario", a->scenario_file, "Scenario file (docs/scenario-format.md)")
       ->required();
   cmd->add_option("model", a->model, "Plant model")->required();
-  cmd->add_option("--costs", a->costs,
-                  "Event costs CSV (default: identify them from open-plant missions)");
-  cmd->add_option("--identify-missions", a->identify_missions,
-                  "Open-plant missions for the identification")
+  add_costs_options(*cmd, a->costs, a->common,
+                    "Event costs CSV (default: identify them from open-plant missions)");
+  add_whole_option(*cmd, "--identify-missions", a->identify_missions,
+                   "Open-plant missions for the identification", 1, 10000000)
       ->capture_default_str();
-  cmd->add_option("--identify-seed", a->identify_seed,
-                  "Seed of the identification missions (default: --seed + 1)");
-  cmd->add_option("--theta", a->theta, "Residue of the identification")->capture_default_str();
+  add_whole_option(*cmd, "--identify-seed", a->identify_seed,
+                   "Seed of the identification missions (default: --seed + 1)", 0,
+                   std::numeric_limits<std::uint64_t>::max());
+  add_real_option(*cmd, "--theta", a->theta, "Residue of the identification",
+                  {0.0, 1.0, false, true})
+      ->capture_default_str();
   cmd->add_option("--spec", a->specs, "NAME=SPEC.yaml: the supcon supervisor of a specification");
   cmd->add_option("--supervisor", a->supervisors, "NAME=FILE: a policy JSON or supervisor model");
   cmd->add_flag("--no-null", a->no_null, "Leave out the open plant G");
   cmd->add_flag("--no-paper", a->no_paper, "Leave out S* (the paper's rule)");
   cmd->add_flag("--no-optimal", a->no_optimal, "Leave out the exact optimum");
   add_convention_option(*cmd, a->convention, "redistribute or selfloop");
-  cmd->add_option("--missions", a->missions, "Missions per contender")->capture_default_str();
-  cmd->add_option("--seed", a->seed, "Seed of the evaluation missions")->capture_default_str();
+  add_whole_option(*cmd, "--missions", a->missions, "Missions per contender", 1, 10000000)
+      ->capture_default_str();
+  add_whole_option(*cmd, "--seed", a->seed, "Seed of the evaluation missions", 0,
+                   std::numeric_limits<std::uint64_t>::max())
+      ->capture_default_str();
   cmd->add_option("--figure", a->figure, "Write Figure 5 (cumulative performance) as CSV");
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_evaluate(*a); });

@@ -83,7 +83,7 @@ void run_serve(const serve_args& a) {
   dcm_server_config config;
   config.decide = parse_decide_mode(a.decide);
   config.conv = parse_convention(a.convention);
-  config.plant = load_plant(a.model, a.costs);
+  config.plant = load_plant(a.model, a.costs, a.common);
   if (a.supervisor_file) {
     supervisor s = [&] {
       try {
@@ -194,7 +194,8 @@ void register_serve(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "serve", "Run the DES control module: a supervisor served over TCP (docs/protocol.md)");
   cmd->add_option("--model", a->model, "Plant model (YAML/JSON/.gen)")->required();
-  cmd->add_option("--costs", a->costs, "Event costs CSV (needed by --decide sample and best)");
+  add_costs_options(*cmd, a->costs, a->common,
+                    "Event costs CSV (needed by --decide sample and best)");
   cmd->add_option("--supervisor", a->supervisor_file,
                   "Policy JSON (musel synthesize) or supervisor model; default: the open plant");
   cmd->add_option("--decide", a->decide, "How commands are chosen: sample, uniform or best")
@@ -205,28 +206,30 @@ void register_serve(CLI::App& app) {
   cmd->add_option("--host", a->host,
                   "Address to listen on (loopback by default; any other needs --auth)")
       ->capture_default_str();
-  cmd->add_option("--port", a->port, "TCP port; 0 picks a free one (printed)")
-      ->check(CLI::Range(0u, 65535u))
+  add_whole_option(*cmd, "--port", a->port, "TCP port; 0 picks a free one (printed)", 0, 65535)
       ->capture_default_str();
-  cmd->add_option("--sessions", a->sessions, "Exit 0 after this many sessions have ended");
-  cmd->add_option("--max-sessions", a->max_sessions, "Sessions open at once, at most")
-      ->check(CLI::PositiveNumber)
+  add_whole_option(*cmd, "--sessions", a->sessions,
+                   "Exit 0 after this many sessions have ended (0: run until SIGINT or SIGTERM)", 0,
+                   1000000000)
       ->capture_default_str();
-  cmd->add_option("--max-sessions-per-peer", a->max_sessions_per_peer,
-                  "Sessions open at once from one address, at most (0: no limit)")
+  add_whole_option(*cmd, "--max-sessions", a->max_sessions, "Sessions open at once, at most", 1,
+                   65536)
       ->capture_default_str();
-  cmd->add_option("--idle-timeout", a->idle_timeout,
-                  "Seconds a session may send nothing before it is closed (0: never)")
-      ->check(CLI::Range(0.0, 86400.0))
+  add_whole_option(*cmd, "--max-sessions-per-peer", a->max_sessions_per_peer,
+                   "Sessions open at once from one address, at most (0: no limit)", 0, 65536)
+      ->capture_default_str();
+  add_real_option(*cmd, "--idle-timeout", a->idle_timeout,
+                  "Seconds a session may send nothing before it is closed (0: never)",
+                  {0.0, 86400.0})
       ->capture_default_str();
   cmd->add_flag("--no-load", a->no_load, "Refuse 'load' requests (no supervisor hot swap)");
   cmd->add_option("--supervisors", a->supervisors,
                   "The folder 'load' may name supervisor files of (plain names only); without "
                   "it, supervisors are loaded inline only");
-  cmd->add_option(
-         "--max-supervisor-bytes", a->max_supervisor_bytes,
-         "The largest supervisor file 'load' reads (inline ones are bounded by the line limit)")
-      ->check(CLI::PositiveNumber)
+  add_whole_option(
+      *cmd, "--max-supervisor-bytes", a->max_supervisor_bytes,
+      "The largest supervisor file 'load' reads (inline ones are bounded by the line limit)", 1,
+      std::uint64_t{1} << 40)
       ->capture_default_str();
   cmd->add_option("--auth", a->auth,
                   "Tokens and roles (docs/deployment.md): sessions must present one; needed to "
@@ -242,23 +245,22 @@ void register_serve(CLI::App& app) {
                 "Learn the event costs from the robots' missions and redesign the supervisor "
                 "when they drift (docs/adaptation.md)");
   adaptation_options& ao = a->adaptation;
-  cmd->add_option("--forget", ao.window,
-                  "--adapt: the last W visits per state the estimate rests on (0: all)")
+  add_whole_option(*cmd, "--forget", ao.window,
+                   "--adapt: the last W visits per state the estimate rests on (0: all)", 0,
+                   1000000000)
       ->capture_default_str();
-  cmd->add_option("--epsilon", ao.drift.epsilon,
-                  "--adapt: the change in a cost that calls for a redesign")
-      ->check(CLI::NonNegativeNumber)
+  add_real_option(*cmd, "--epsilon", ao.drift.epsilon,
+                  "--adapt: the change in a cost that calls for a redesign", {0.0, 1.0})
       ->capture_default_str();
-  cmd->add_option("--delta", ao.drift.delta,
-                  "--adapt: false-redesign budget per window of visits (0 < delta < 1)")
-      ->check(CLI::Range(0.0, 1.0))
+  add_real_option(*cmd, "--delta", ao.drift.delta,
+                  "--adapt: false-redesign budget per window of visits", {0.0, 1.0, true, true})
       ->capture_default_str();
-  cmd->add_option("--min-visits", ao.drift.min_visits,
-                  "--adapt: states with fewer recent visits are not tested")
-      ->check(CLI::PositiveNumber)
+  add_whole_option(*cmd, "--min-visits", ao.drift.min_visits,
+                   "--adapt: states with fewer recent visits are not tested", 1, 1000000000)
       ->capture_default_str();
-  cmd->add_option("--theta", ao.theta, "--adapt: the residue theta of the estimate (as identify)")
-      ->check(CLI::Range(0.0, 0.999999))
+  add_real_option(*cmd, "--theta", ao.theta,
+                  "--adapt: the residue theta of the estimate (as identify)",
+                  {0.0, 1.0, false, true})
       ->capture_default_str();
   cmd->add_option("--rule", a->rule, "--adapt: the synthesis rule of a redesign")
       ->check(CLI::IsMember({"optimal", "paper"}))
@@ -305,8 +307,7 @@ void register_adapt_status(CLI::App& app) {
   cmd->add_flag("--states", a->states, "Also a row per visited state (the JSON always has them)");
   cmd->add_option("--token-file", a->token_file,
                   "An operator token for a DCM started with --auth (default: $MUSEL_TOKEN)");
-  cmd->add_option("--timeout", a->timeout, "Seconds to wait for the DCM")
-      ->check(CLI::Range(0.001, 86400.0))
+  add_real_option(*cmd, "--timeout", a->timeout, "Seconds to wait for the DCM", {0.001, 86400.0})
       ->capture_default_str();
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_adapt_status(*a); });

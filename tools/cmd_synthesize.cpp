@@ -42,7 +42,9 @@ void run_synthesize(const synthesize_args& a) {
   o.measure.method = a.solver == "auto" ? solver_method::automatic : parse_solver_method(a.solver);
   if (o.rule == synthesis_rule::paper && (a.single || a.allow_deadlock))
     throw usage_error("--single and --allow-deadlock apply to --rule optimal only");
-  automaton plant = load_plant(a.model, a.costs);
+  check_output(a.output, inputs_of(a.model, a.costs), a.common);
+  check_output(a.dot, inputs_of(a.model, a.costs), a.common);
+  automaton plant = load_plant(a.model, a.costs, a.common);
   if (plant.initial() == no_state)
     throw model_error(a.model.string() + ": the plant has no initial state");
   if (!a.common.quiet && isatty(STDERR_FILENO))
@@ -60,7 +62,7 @@ void run_synthesize(const synthesize_args& a) {
       if (a.output->extension() == ".dot")
         write_file_atomically(*a.output, closed_loop_dot(plant, cl));
       else
-        write_output(cl.loop, *a.output);
+        write_output(cl.loop, *a.output, a.common);
     }
     if (a.dot) write_file_atomically(*a.dot, closed_loop_dot(plant, cl));
   }
@@ -123,8 +125,8 @@ void register_synthesize(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("synthesize",
                                      "Synthesise a supervisor maximising the language measure mu");
   cmd->add_option("model", a->model, "Model file (.yaml, .json, .gen)")->required();
-  cmd->add_option("--costs", a->costs,
-                  "CSV of event costs state,event,cost (overrides the model's)");
+  add_costs_options(*cmd, a->costs, a->common,
+                    "CSV of event costs state,event,cost (overrides the model's)");
   cmd->add_option("--rule", a->rule,
                   "optimal (policy iteration) or paper (Section IV as published)")
       ->check(CLI::IsMember({"optimal", "paper"}))
@@ -135,15 +137,18 @@ void register_synthesize(CLI::App& app) {
                 "Exactly one controllable event enabled per state (Theorem 4.2's action space)");
   cmd->add_flag("--allow-deadlock", a->allow_deadlock,
                 "Allow disabling every event of a state without uncontrollable events");
-  cmd->add_option("--tolerance", a->tolerance, "Switch a choice only on a larger improvement")
+  add_real_option(*cmd, "--tolerance", a->tolerance, "Switch a choice only on a larger improvement",
+                  {0.0, 1.0})
       ->capture_default_str();
-  cmd->add_option("--max-iterations", a->max_iterations, "Cap on policy evaluations")
+  add_whole_option(*cmd, "--max-iterations", a->max_iterations, "Cap on policy evaluations", 1,
+                   1000000)
       ->capture_default_str();
   cmd->add_option("--solver", a->solver, "auto, direct, gauss-seidel or bicgstab")
       ->check(CLI::IsMember({"auto", "direct", "gauss-seidel", "bicgstab"}))
       ->capture_default_str();
   cmd->add_option("-o,--output", a->output,
                   "Write the closed loop as a model (.yaml, .json, .gen, .dot)");
+  add_output_options(*cmd, a->common);
   cmd->add_option("--dot", a->dot, "Write the closed loop as DOT, disabled transitions dashed");
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_synthesize(*a); });

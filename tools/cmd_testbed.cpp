@@ -43,10 +43,6 @@ struct robot_args {
 
 void run_robot(const robot_args& a) {
   const auto [host, port] = parse_address(a.connect, "--connect");
-  if (a.missions == 0) throw usage_error("--missions must be at least 1");
-  if (!(a.timeout > 0.0) || a.timeout > 86400.0)
-    throw usage_error(
-        fmt::format("--timeout must be a number of seconds in (0, 86400], got {}", a.timeout));
   const std::size_t snapshot_mission = a.snapshot_mission.value_or(a.first_mission);
   if (a.snapshot_mission && !a.snapshot)
     throw usage_error("--snapshot-mission needs --snapshot FILE.png");
@@ -152,21 +148,26 @@ void register_robot(CLI::App& app) {
   cmd->add_option("--scenario", a->scenario_file, "Arena scenario (docs/arena-format.md)")
       ->required();
   cmd->add_option("--connect", a->connect, "HOST:PORT of the DCM (musel serve)")->required();
-  cmd->add_option("--missions", a->missions, "Number of missions")->capture_default_str();
-  cmd->add_option("--first-mission", a->first_mission,
-                  "Index of the first mission (mission i draws its world from --seed and i)")
+  add_whole_option(*cmd, "--missions", a->missions, "Number of missions", 1, 10000000)
       ->capture_default_str();
-  cmd->add_option("--seed", a->seed, "Seed of the world's random streams")->capture_default_str();
+  add_whole_option(*cmd, "--first-mission", a->first_mission,
+                   "Index of the first mission (mission i draws its world from --seed and i)", 0,
+                   1000000000)
+      ->capture_default_str();
+  add_whole_option(*cmd, "--seed", a->seed, "Seed of the world's random streams", 0,
+                   std::numeric_limits<std::uint64_t>::max())
+      ->capture_default_str();
   cmd->add_flag("--realtime", a->realtime, "Run at the control rate (10 Hz) instead of flat out");
   cmd->add_option("--trace", a->trace,
                   "Write the event traces, one mission per line (the identification format)");
   cmd->add_option("--snapshot", a->snapshot, "Draw the arena and a mission's trajectory (PNG)");
-  cmd->add_option("--snapshot-mission", a->snapshot_mission,
-                  "The mission --snapshot draws (default: the first)");
-  cmd->add_option("--reconnect", a->reconnect,
-                  "If the DCM goes away, try to reconnect this many times and go on")
+  add_whole_option(*cmd, "--snapshot-mission", a->snapshot_mission,
+                   "The mission --snapshot draws (default: the first)", 0, 1000000000 + 10000000);
+  add_whole_option(*cmd, "--reconnect", a->reconnect,
+                   "If the DCM goes away, try to reconnect this many times and go on", 0, 1000)
       ->capture_default_str();
-  cmd->add_option("--timeout", a->timeout, "Seconds to wait for the DCM's answer")
+  add_real_option(*cmd, "--timeout", a->timeout, "Seconds to wait for the DCM's answer",
+                  {0.001, 86400.0})
       ->capture_default_str();
   cmd->add_option("--token-file", a->token_file,
                   "The token for a DCM started with --auth (default: $MUSEL_TOKEN)");

@@ -1,10 +1,18 @@
 #include "common.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
 
+#include "musel/error.hpp"
+#include "musel/io/file_policy.hpp"
+#include "musel/io/format_loss.hpp"
 #include "musel/measure/measure.hpp"
 
 namespace musel::cli {
@@ -12,13 +20,61 @@ namespace musel::cli {
 void add_common_options(CLI::App& cmd, common_options& options) {
   cmd.add_flag("--json", options.json, "Print one JSON object on stdout instead of text");
   cmd.add_flag("-q,--quiet", options.quiet, "Do not print warnings");
+  add_whole_option(cmd, "--max-input-size", options.max_input_size,
+                   "Largest input file read, in bytes; devices and sockets are never read", 1,
+                   std::uint64_t{1} << 40)
+      ->capture_default_str()
+      ->each([](const std::string& text) { set_max_input_size(std::stoull(text)); });
+}
+
+void add_costs_options(CLI::App& cmd, std::optional<std::filesystem::path>& costs,
+                       common_options& options, const std::string& help) {
+  cmd.add_option("--costs", costs, help);
+  cmd.add_option("--missing-costs", options.missing_costs,
+                 "Transitions a costs table gives no row: error, zero (cost 0) or uniform (an "
+                 "equal share of what the state's given costs leave below 0.99)")
+      ->check(CLI::IsMember({"error", "zero", "uniform"}))
+      ->capture_default_str();
+}
+
+namespace {
+void warn_filled(const common_options& options, const std::string& file, std::size_t filled,
+                 const automaton& g) {
+  if (filled == 0) return;
+  warn(options, fmt::format("{}: {} of {} transitions have no cost row; they got {} "
+                            "(--missing-costs {})",
+                            file, filled, g.num_transitions(),
+                            options.missing_costs == "zero" ? "cost 0" : "uniform costs",
+                            options.missing_costs));
+}
+}  // namespace
+
+void apply_costs_file(automaton& g, const std::filesystem::path& file,
+                      const common_options& options) {
+  const missing_costs missing = parse_missing_costs(options.missing_costs);
+  warn_filled(options, file.string(), apply_costs(g, read_costs_csv(file), missing, file.string()),
+              g);
+}
+
+automaton load_structure(const std::filesystem::path& model_file) {
+  // Its costs are not used: a costs list that leaves transitions out is no concern here.
+  return build_plant(read_model(model_file), missing_costs::zero);
 }
 
 automaton load_plant(const std::filesystem::path& model_file,
-                     const std::optional<std::filesystem::path>& costs_csv) {
-  model m = read_model(model_file);
-  automaton plant = build_plant(m);
-  if (costs_csv) apply_costs(plant, read_costs_csv(*costs_csv));
+                     const std::optional<std::filesystem::path>& costs_csv,
+                     const common_options& options) {
+  return load_plant(read_model(model_file), costs_csv, options);
+}
+
+automaton load_plant(model m, const std::optional<std::filesystem::path>& costs_csv,
+                     const common_options& options) {
+  const std::filesystem::path model_file = m.source;
+  if (costs_csv) m.costs.clear();  // replaced by the CSV's
+  std::size_t filled = 0;
+  automaton plant = build_plant(m, parse_missing_costs(options.missing_costs), &filled);
+  warn_filled(options, model_file.string(), filled, plant);
+  if (costs_csv) apply_costs_file(plant, *costs_csv, options);
   if (plant.has_costs()) {
     // Name the file the costs came from: "state 'p': ..." alone does not say where to look.
     try {
@@ -31,20 +87,152 @@ automaton load_plant(const std::filesystem::path& model_file,
   return plant;
 }
 
+namespace {
+std::optional<nlohmann::json>& json_result() {
+  static std::optional<nlohmann::json> result;
+  return result;
+}
+}  // namespace
+
 void print_json(const nlohmann::json& j) {
-  std::cout << j.dump(2) << '\n';
+  json_result() = j;
+}
+
+std::optional<nlohmann::json> take_json_result() {
+  return std::exchange(json_result(), std::nullopt);
+}
+
+nlohmann::ordered_json failure_json(const std::string& message, int exit_code,
+                                    const std::vector<diagnostic>& where) {
+  nlohmann::ordered_json error{{"message", message}, {"exit_code", exit_code}};
+  if (!where.empty()) {
+    const diagnostic& d = where.front();
+    error["message"] = d.message;
+    if (!d.file.empty()) error["file"] = d.file;
+    if (d.line > 0) error["line"] = d.line;
+    if (d.column > 0) error["column"] = d.column;
+    if (where.size() > 1) {
+      nlohmann::ordered_json all = nlohmann::ordered_json::array();
+      for (const diagnostic& e : where) all.push_back(e.str());
+      error["diagnostics"] = all;
+    }
+  }
+  nlohmann::ordered_json j;
+  j["ok"] = false;
+  j["error"] = std::move(error);
+  return j;
 }
 
 void warn(const common_options& options, const std::string& message) {
-  if (!options.quiet) std::cerr << "musel: warning: " << message << '\n';
+  if (!options.quiet) std::cerr << "musel: warning: " << printable(message) << '\n';
 }
 
-void write_output(const automaton& g, const std::filesystem::path& file) {
+void add_output_options(CLI::App& cmd, common_options& options, bool models) {
+  if (models)
+    cmd.add_flag("--strict", options.strict,
+                 "Refuse an output format that would drop chi or event costs (.gen) instead of "
+                 "warning");
+  cmd.add_flag_callback(
+      "--force", [] { set_replace_read_only(true); },
+      "Replace an output file even if it is read-only (it keeps its mode)");
+  cmd.add_flag("--in-place", options.in_place,
+               "Allow an output file that is one of the input files (replaced)");
+}
+
+std::vector<std::filesystem::path> inputs_of(const std::filesystem::path& model,
+                                             const std::optional<std::filesystem::path>& costs,
+                                             const std::optional<std::filesystem::path>& other) {
+  std::vector<std::filesystem::path> in{model};
+  if (costs) in.push_back(*costs);
+  if (other) in.push_back(*other);
+  return in;
+}
+
+void check_output(const std::optional<std::filesystem::path>& output,
+                  const std::vector<std::filesystem::path>& inputs, const common_options& options) {
+  if (!output || options.in_place) return;
+  for (const auto& in : inputs) {
+    std::error_code ec;
+    if (std::filesystem::equivalent(*output, in, ec) && !ec)
+      throw usage_error(fmt::format(
+          "{}: the output is the input file {} (the same file); pass --in-place to replace it",
+          output->string(), in.string()));
+  }
+}
+
+void write_output(const automaton& g, const std::filesystem::path& file,
+                  const common_options& options) {
+  const std::vector<std::string> dropped = dropped_by_format(g, file);
+  const std::string what = fmt::format("{}", fmt::join(dropped, " and "));
+  if (!dropped.empty() && options.strict)
+    throw model_error(
+        fmt::format("{}: writing it would drop {} (--strict); write .yaml or "
+                    ".json to keep them",
+                    file.string(), what));
   write_automaton(g, file);
+  if (!dropped.empty())  // after the write: a file that could not be written dropped nothing
+    warn(options, fmt::format("{}: dropped {}; write .yaml or .json to keep them (--strict "
+                              "makes this an error)",
+                              file.string(), what));
 }
 
 std::string number(double v) {
   return fmt::format("{}", v);
+}
+
+std::string whole_range_text(std::uint64_t min, std::uint64_t max) {
+  return fmt::format("{} to {}", min, max);
+}
+
+CLI::Validator whole_range(std::uint64_t min, std::uint64_t max) {
+  return CLI::Validator(
+      [min, max](std::string& text) -> std::string {
+        std::uint64_t v = 0;
+        const char* end = text.data() + text.size();
+        const auto [p, ec] = std::from_chars(text.data(), end, v);
+        // Digits only: no sign, no spaces, no exponent; a number past 2^64 - 1 is out of range
+        // like any other.
+        const bool digits = !text.empty() && std::all_of(text.begin(), text.end(), [](char c) {
+          return c >= '0' && c <= '9';
+        });
+        if (!digits || p != end || ec != std::errc() || v < min || v > max)
+          return fmt::format("{} is not a whole number from {}", quote_for_message(text),
+                             whole_range_text(min, max));
+        return {};
+      },
+      "", "whole number");
+}
+
+std::string real_range_text(const real_range& r) {
+  return fmt::format("{}{}, {}{}", r.min_open ? '(' : '[', r.min, r.max, r.max_open ? ')' : ']');
+}
+
+CLI::Validator real_range_check(const real_range& r) {
+  return CLI::Validator(
+      [r](std::string& text) -> std::string {
+        double v = 0.0;
+        char* end = nullptr;
+        const bool blank = text.empty() || std::isspace(static_cast<unsigned char>(text[0]));
+        if (!blank) {
+          errno = 0;
+          v = std::strtod(text.c_str(), &end);
+        }
+        const bool number =
+            !blank && end == text.c_str() + text.size() && errno != ERANGE && std::isfinite(v);
+        const bool inside = number && (r.min_open ? v > r.min : v >= r.min) &&
+                            (r.max_open ? v < r.max : v <= r.max);
+        if (!inside)
+          return fmt::format("{} is not a number in {}", quote_for_message(text),
+                             real_range_text(r));
+        return {};
+      },
+      "", "real number");
+}
+
+CLI::Option* add_real_option(CLI::App& cmd, const std::string& name, double& value,
+                             const std::string& help, const real_range& r) {
+  return cmd.add_option(name, value, help + " (in " + real_range_text(r) + ")")
+      ->check(real_range_check(r));
 }
 
 CLI::Option* add_convention_option(CLI::App& cmd, std::string& value, const std::string& help) {

@@ -1,0 +1,1 @@
+measure examples/three-state-machine.yaml --costs tests/cli/data/partial-costs.csv --missing-costs uniform

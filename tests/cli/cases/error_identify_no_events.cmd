@@ -1,0 +1,1 @@
+identify examples/robot/plant.yaml tests/cli/data/empty-traces.txt

@@ -1,0 +1,1 @@
+info examples/three-state-machine.yaml --max-input-size 100

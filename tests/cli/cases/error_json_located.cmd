@@ -1,0 +1,1 @@
+measure tests/cli/data/typo-event.yaml --json

@@ -1,0 +1,1 @@
+convert examples/three-state-machine.yaml examples/three-state-machine.yaml

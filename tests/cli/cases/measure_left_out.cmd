@@ -1,0 +1,1 @@
+measure examples/robot/plant.yaml --costs examples/robot/costs.csv

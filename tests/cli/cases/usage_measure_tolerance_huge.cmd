@@ -1,0 +1,1 @@
+measure examples/three-state-machine.yaml --tolerance 1e400

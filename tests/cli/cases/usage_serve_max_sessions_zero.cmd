@@ -1,0 +1,1 @@
+serve --model examples/robot/plant.yaml --decide uniform --max-sessions 0

@@ -1,0 +1,1 @@
+serve --model examples/robot/plant.yaml --decide uniform --sessions -1

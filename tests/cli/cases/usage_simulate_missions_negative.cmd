@@ -1,0 +1,1 @@
+simulate examples/robot/scenario.yaml examples/robot/plant.yaml --missions -1
