@@ -55,13 +55,21 @@ std::vector<std::string> alphabet(const automaton& g) {
   return out;
 }
 
+// The state names as .gen gives them back: an unnamed automaton's state s is libFAUDES's
+// index s + 1, which parse_gen names "#(s+1)".
+std::vector<std::string> gen_names(const automaton& g) {
+  if (g.has_state_names()) return g.state_names();
+  std::vector<std::string> out;
+  for (state_id s = 0; s < g.num_states(); ++s) out.push_back("#" + std::to_string(s + 1));
+  return out;
+}
+
 // Same structure: names, transitions, initial state, marking, alphabet, controllability.
 void expect_same(const automaton& a, const automaton& b) {
   ASSERT_EQ(a.num_states(), b.num_states());
   ASSERT_EQ(a.num_transitions(), b.num_transitions());
   EXPECT_EQ(a.name(), b.name());
-  EXPECT_EQ(a.has_state_names(), b.has_state_names());
-  EXPECT_EQ(a.state_names(), b.state_names());
+  EXPECT_EQ(gen_names(a), gen_names(b));
   EXPECT_EQ(a.initial(), b.initial());
   EXPECT_EQ(alphabet(a), alphabet(b));
   EXPECT_EQ(controllable(a), controllable(b));
@@ -180,7 +188,8 @@ TEST(GenRead, StatesFollowLibfaudesIndexOrder) {
   automaton g = gen(R"(<Generator> g <Alphabet> a </Alphabet>
 <States> 3 1 2 </States>
 <TransRel> 1 a 2  2 a 3 </TransRel> <InitStates> 1 </InitStates> </Generator>)");
-  EXPECT_FALSE(g.has_state_names());  // indices exactly 1..n: state s is libFAUDES's s+1
+  // Anonymous states keep libFAUDES's indices as names, not musel's 0-based ids.
+  EXPECT_EQ(g.state_names(), (std::vector<std::string>{"#1", "#2", "#3"}));
   EXPECT_EQ(g.initial(), 0u);
   EXPECT_EQ(g.next(0, 0), 1u);
   EXPECT_EQ(g.next(1, 0), 2u);
@@ -205,7 +214,7 @@ TEST(GenRead, ConsecutiveSplitOverLinesWithCrlf) {
           "<InitStates> 1 </InitStates>\r\n<MarkedStates> 5 </MarkedStates>\r\n"
           "</Generator>\r\n");
   EXPECT_EQ(g.num_states(), 5u);
-  EXPECT_FALSE(g.has_state_names());
+  EXPECT_EQ(g.state_name(4), "#5");
   EXPECT_EQ(g.next(0, 0), 4u);
   EXPECT_TRUE(g.marked(4));
 }
@@ -402,7 +411,7 @@ TEST(GenRead, XmlConsecutiveRange) {
 <TransitionRelation> <Transition x1="1" event="a" x2="3"/> </TransitionRelation>
 </Generator>)");
   EXPECT_EQ(g.num_states(), 3u);
-  EXPECT_FALSE(g.has_state_names());
+  EXPECT_EQ(g.state_name(2), "#3");
   EXPECT_EQ(g.next(0, 0), 2u);
 }
 
@@ -584,6 +593,14 @@ const error_case syntax_errors[] = {
      "<Generator> <Alphabet> a </Alphabet> <States> p q </States> <TransRel> 1 a 3 </TransRel> "
      "</Generator>",
      "t.gen:1:76: unknown state index 3"},
+    {"UnknownHugeStateIndexAsWritten",  // not 18446744073709551615
+     "<Generator> <Alphabet> a </Alphabet> <States> p q </States> <TransRel> 1 a "
+     "99999999999999999999 </TransRel> </Generator>",
+     "t.gen:1:76: unknown state index 99999999999999999999"},
+    {"UnknownHugeInitialIndexAsWritten",
+     "<Generator> <Alphabet> a </Alphabet> <States> p q </States> <TransRel> </TransRel> "
+     "<InitStates> 99999999999999999999 </InitStates> </Generator>",
+     "t.gen:1:97: unknown state index 99999999999999999999"},
     {"UnknownEvent",
      "<Generator> <Alphabet> start stop </Alphabet> <States> p </States> <TransRel> p strat p "
      "</TransRel> </Generator>",
@@ -785,17 +802,19 @@ TEST(GenWrite, EventNamesLibfaudesCannotHoldThrow) {
   }
 }
 
-TEST(GenWrite, IndexNamesOneToNComeBackUnnamed) {
-  // Names "#1".."#n" say no more than the ids: the written file has anonymous states only,
-  // and parse_gen reads such a file as an unnamed automaton (state s is libFAUDES's s+1).
+TEST(GenWrite, IndexNamesOneToNComeBack) {
+  // Names "#1".."#n" are written as anonymous states 1..n, and parse_gen names anonymous
+  // states by their index again.
   auto table = std::make_shared<event_table>();
   event_id a = table->add("a");
   automaton_builder b(table);
   b.add_state("#1");
   b.add_state("#2");
   b.add_transition(0, a, 1);
-  automaton back = parse_gen(to_gen(std::move(b).build()), "back");
-  EXPECT_FALSE(back.has_state_names());
+  const std::string text = to_gen(std::move(b).build());
+  EXPECT_EQ(text.find('#'), std::string::npos) << text;
+  automaton back = parse_gen(text, "back");
+  EXPECT_EQ(back.state_names(), (std::vector<std::string>{"#1", "#2"}));
   EXPECT_EQ(back.next(0, a), 1u);
 }
 

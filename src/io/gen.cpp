@@ -893,7 +893,7 @@ class gen_reader {
         id = add_state(t, t.value, {}, "TransRel", t.text);
         *introduced_index = true;
       } else {
-        lex_.fail(t, fmt::format("unknown state index {}", t.value));
+        lex_.fail(t, fmt::format("unknown state index {}", t.text));  // as written
       }
       lex_.advance();
       return id;
@@ -998,10 +998,9 @@ class gen_reader {
   // ---- after the transitions: final state ids, names, CSR
 
   // musel ids follow libFAUDES's indices in increasing order, libFAUDES's own state order.
-  // Naming: a state without a name gets the name "#k" (its index, as libFAUDES prints it) when
-  // some other state is named or the indices are not exactly 1..n. Otherwise the automaton
-  // stays unnamed and state s is libFAUDES's state s+1, so nothing of the file is lost
-  // either way and an all-anonymous file costs no strings.
+  // Naming: a state without a name gets the name "#k", its index as libFAUDES prints it (and
+  // as to_gen writes back as that index), so that messages and converted files show the
+  // file's 1, 2, ... and not musel's 0-based ids.
   void finish_states() {
     const std::size_t n = states_.size();
     order_.resize(n);
@@ -1016,7 +1015,7 @@ class gen_reader {
 
     bool any_named = false;
     for (const auto& s : states_) any_named = any_named || !s.name.empty();
-    named_ = any_named || max_index_ != n;
+    named_ = any_named || n > 0;
     for (auto& s : states_)
       if (s.name.empty() && named_) s.name = fmt::format("#{}", s.index);
     for (auto& r : initial_) r.state = final_[r.state];
@@ -1092,15 +1091,16 @@ class gen_reader {
     const std::string label = cur().text;
     const int open_line = cur().line;
     lex_.advance();
-    auto by_index = [&](const token& t, std::uint64_t k) {
+    // `written`: the index as the file has it (a huge one saturates k).
+    auto by_index = [&](const token& t, std::uint64_t k, std::string_view written) {
       auto found = by_index_.find(k);
-      if (!found) lex_.fail(t, fmt::format("unknown state index {}", k));
+      if (!found) lex_.fail(t, fmt::format("unknown state index {}", written));
       out.push_back({final_[*found], {t.line, t.column}});
     };
     while (!at_section_end(label, open_line)) {
       const token& t = cur();
       if (is_integer(t.k)) {
-        by_index(t, t.value);
+        by_index(t, t.value, t.text);
         lex_.advance();
         skip_attributes();
         continue;
@@ -1149,7 +1149,7 @@ class gen_reader {
         if (from == 0 || to < from)
           lex_.fail(tag, fmt::format("invalid <Consecutive> range {} to {}", from, to));
         // Every index must exist, so this loop ends after at most num_states + 1 steps.
-        for (std::uint64_t k = from; k <= to; ++k) by_index(tag, k);
+        for (std::uint64_t k = from; k <= to; ++k) by_index(tag, k, std::to_string(k));
         continue;
       }
       if (t.k == kind::begin) {
