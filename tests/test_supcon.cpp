@@ -388,7 +388,8 @@ TEST(Supcon, SpecEventMissingFromPlantIsNamed) {
 }
 
 TEST(Supcon, ControllabilityComesFromThePlant) {
-  // The spec's own table calls u controllable; the plant says it is not, and the plant wins.
+  // The spec's own table calls u controllable; the plant says it is not, and the plant wins
+  // (as libFAUDES's SupCon); controllability_mismatch names the disagreement for the CLI.
   auto t = std::make_shared<event_table>();
   t->add("c", true);
   t->add("u", false);
@@ -404,6 +405,34 @@ TEST(Supcon, ControllabilityComesFromThePlant) {
   ASSERT_EQ(s.supervisor.num_states(), 1u);
   EXPECT_EQ(s.supervisor.num_transitions(), 0u);
   EXPECT_EQ(s.supervisor.events_ptr(), plant.events_ptr());
+  EXPECT_TRUE(s.why_empty.empty());
+  EXPECT_EQ(controllability_mismatch(plant, spec),
+            "event 'u' is controllable in the specification but uncontrollable in the plant; "
+            "declare it the same in both (controllability is the plant's)");
+  // A spec that declares no event controllable (a plain generator) and one sharing the
+  // plant's table agree.
+  auto plain = std::make_shared<event_table>();
+  plain->add("c", false);
+  plain->add("u", false);
+  EXPECT_EQ(controllability_mismatch(plant, make(plain, "S", {"s0"}, {"s0"}, {{"s0", "c", "s0"}})),
+            "");
+  EXPECT_EQ(controllability_mismatch(plant, make(t, "S", {"s0"}, {"s0"}, {{"s0", "c", "s0"}})), "");
+}
+
+TEST(Supcon, AnEmptyResultSaysWhy) {
+  // x0 --u1--> x1 --u2--> x2 --f--> x3 (all uncontrollable); the spec forbids f.
+  auto t = std::make_shared<event_table>();
+  t->add("u1", false);
+  t->add("u2", false);
+  t->add("f", false);
+  automaton plant = make(t, "P", {"x0", "x1", "x2", "x3"}, {"x0"},
+                         {{"x0", "u1", "x1"}, {"x1", "u2", "x2"}, {"x2", "f", "x3"}});
+  automaton spec = make(t, "S", {"ok"}, {"ok"}, {}, {"f"});
+  supcon_result s = supcon(plant, spec);
+  EXPECT_EQ(s.supervisor.num_states(), 0u);
+  EXPECT_EQ(s.why_empty,
+            "uncontrollable events lead from the initial state: (x0|ok) --u1--> (x1|ok) --u2--> "
+            "(x2|ok), where the specification refuses the plant's uncontrollable event 'f'");
 }
 
 TEST(Supcon, CarriesPlantCosts) {

@@ -134,6 +134,9 @@ void run_supcon(const supcon_args& a) {
   check_output(a.output, {a.plant, a.spec}, a.common);
   automaton plant = load_structure(a.plant);
   automaton spec = load_structure(a.spec);
+  if (const std::string m = controllability_mismatch(plant, spec); !m.empty())
+    throw model_error(
+        fmt::format("{} (plant), {} (specification): {}", a.plant.string(), a.spec.string(), m));
   supcon_result r = [&] {
     try {
       return supcon(plant, spec);

@@ -29,14 +29,6 @@ std::vector<event_id> spec_events(const automaton& plant, const automaton& spec)
       missing.push_back(st.name(e));
       continue;
     }
-    // Controllability is the plant's: a specification that says otherwise would be supcon'd
-    // against a plant it does not describe, so it is refused rather than ignored.
-    if (!shared && pt.controllable(*p) != st.controllable(e))
-      throw model_error(fmt::format(
-          "supcon: event '{}' is {} in the specification but {} in the plant; declare it the "
-          "same in both (controllability is the plant's)",
-          st.name(e), st.controllable(e) ? "controllable" : "uncontrollable",
-          pt.controllable(*p) ? "controllable" : "uncontrollable"));
     of[*p] = e;
   }
   if (!missing.empty()) {
@@ -137,6 +129,25 @@ struct product {
 };
 
 }  // namespace
+
+std::string controllability_mismatch(const automaton& plant, const automaton& spec) {
+  const event_table& pt = plant.events();
+  const event_table& st = spec.events();
+  if (plant.events_ptr() == spec.events_ptr()) return {};
+  bool declares = false;
+  for (event_id e : spec.alphabet()) declares = declares || st.controllable(e);
+  if (!declares) return {};  // a plain generator: no controllability of its own
+  for (event_id e : spec.alphabet()) {
+    const std::optional<event_id> p = pt.find(st.name(e));
+    if (!p || !plant.in_alphabet(*p) || pt.controllable(*p) == st.controllable(e)) continue;
+    return fmt::format(
+        "event '{}' is {} in the specification but {} in the plant; declare it the same in "
+        "both (controllability is the plant's)",
+        st.name(e), st.controllable(e) ? "controllable" : "uncontrollable",
+        pt.controllable(*p) ? "controllable" : "uncontrollable");
+  }
+  return {};
+}
 
 namespace {
 // The sentence of supcon_result::why_empty: the chain from the initial state, at most a few

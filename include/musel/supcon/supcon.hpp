@@ -23,11 +23,19 @@ struct supcon_result {
 
 /// supcon(G, K): the trim automaton marking the supremal controllable sublanguage of
 /// Lm(G) ∩ Lm(K) with respect to L(G). Events of G that K does not mention are self-looped in
-/// K. Controllability is taken from the plant's event table. Empty (no states) when the
-/// supremal sublanguage is empty. Throws model_error when K uses an event G does not have, or
-/// declares an event's controllability otherwise than G (with separate event tables).
+/// K. Controllability is taken from the plant's event table (as libFAUDES's SupCon; see
+/// controllability_mismatch for a spec that says otherwise). Empty (no states) when the
+/// supremal sublanguage is empty. Throws model_error when K uses an event G does not have.
 ///
 ///     supcon_result s = supcon(factory, buffer_spec);   // 12 states, 24 transitions
 supcon_result supcon(const automaton& plant, const automaton& spec);
+
+/// The first event of K's alphabet whose controllability K's own event table declares
+/// otherwise than G's, as a sentence ("event 'x' is uncontrollable in the specification but
+/// controllable in the plant; ..."), or "" when they agree. A K whose table makes no event of
+/// its alphabet controllable (a plain libFAUDES generator, a spec that only lists events)
+/// declares no controllability and agrees; so does a K sharing G's table. `musel supcon` refuses
+/// a mismatch with both files named.
+std::string controllability_mismatch(const automaton& plant, const automaton& spec);
 
 }  // namespace musel
