@@ -92,6 +92,40 @@ TEST(UtilFiles, ReadFileGivesTheBytesOrALocatedError) {
   EXPECT_EQ(message(dir), dir.string() + ": is a folder, not the trace file");
 }
 
+TEST(UtilFiles, DevicesAreRefusedUnreadAndTheSizeLimitHolds) {
+  const auto dir = fixtures::scratch_dir();
+  auto message = [](const std::filesystem::path& p) {
+    try {
+      read_file(p, "the model file");
+    } catch (const parse_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  const auto zero = dir / "zero.yaml";
+  std::filesystem::remove(zero);
+  std::filesystem::create_symlink("/dev/zero", zero);
+  EXPECT_EQ(message(zero), zero.string() +
+                               ": is a character device, not the model file (musel reads "
+                               "regular files and pipes)");
+  const auto big = dir / "big.txt";
+  std::ofstream(big, std::ios::binary) << std::string(2000, 'x');
+  const std::uint64_t before = max_input_size();
+  set_max_input_size(1000);
+  EXPECT_EQ(message(big), big.string() +
+                              ": the model file is larger than the input limit of 1000 bytes "
+                              "(--max-input-size)");
+  set_max_input_size(before);
+  EXPECT_EQ(read_file(big, "the file").size(), 2000u);
+}
+
+TEST(UtilText, PrintableEscapesTerminalControlsEverywhereATableShowsThem) {
+  EXPECT_EQ(printable("go\x1b[31mred"), "go\\x1b[31mred");
+  EXPECT_EQ(printable("bell\a, del\x7f, c1 \xc2\x9b"), "bell\\x07, del\\x7f, c1 \\x9b");
+  EXPECT_EQ(printable("caf\xc3\xa9 |q|"), "caf\xc3\xa9 |q|");  // UTF-8 and | kept
+  EXPECT_EQ(text_table({"state"}, {{"idle\x1b[2J"}}), "state\nidle\\x1b[2J\n");
+}
+
 TEST(UtilText, CsvFieldQuotesOnlyWhatAReaderWouldMisread) {
   EXPECT_EQ(csv_field("idle"), "idle");
   EXPECT_EQ(csv_field("idle|empty"), "idle|empty");

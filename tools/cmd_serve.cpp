@@ -39,7 +39,7 @@ std::function<void(std::string_view)> server_log(const std::string& format) {
                        .dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace)
                 << '\n';
     };
-  return [](std::string_view line) { std::cerr << "musel serve: " << line << '\n'; };
+  return [](std::string_view line) { std::cerr << "musel serve: " << printable(line) << '\n'; };
 }
 
 struct serve_args {

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 
+#include "musel/error.hpp"
+
 namespace musel::detail {
 
 std::string csv_field(const std::string& s) {
@@ -34,8 +36,19 @@ std::string pad(const std::string& s, std::size_t w, bool left) {
 
 }  // namespace
 
-std::string text_table(const std::vector<std::string>& header,
-                       const std::vector<std::vector<std::string>>& rows, bool all_left) {
+std::string text_table(const std::vector<std::string>& header_in,
+                       const std::vector<std::vector<std::string>>& rows_in, bool all_left) {
+  // Cells hold names from the models: a table for people shows them printable (no terminal
+  // escape codes), whatever the model says.
+  std::vector<std::string> header;
+  for (const auto& h : header_in) header.push_back(printable(h));
+  std::vector<std::vector<std::string>> rows;
+  rows.reserve(rows_in.size());
+  for (const auto& r : rows_in) {
+    std::vector<std::string> row;
+    for (const auto& c : r) row.push_back(printable(c));
+    rows.push_back(std::move(row));
+  }
   std::vector<std::size_t> w(header.size(), 0);
   for (std::size_t i = 0; i < header.size(); ++i) w[i] = display_width(header[i]);
   for (const auto& r : rows)
