@@ -128,7 +128,11 @@ void run_evaluate(const evaluate_args& a) {
   std::vector<std::string> spec_files;
   for (const auto& text : a.specs) {
     auto [name, file] = split_named(text);
-    o.specs.emplace_back(name, load_structure(file));
+    automaton spec = load_structure(file);
+    if (const std::string m = controllability_mismatch(plant, spec); !m.empty())
+      throw model_error(
+          fmt::format("{} (plant), {} (specification): {}", a.model.string(), file.string(), m));
+    o.specs.emplace_back(name, std::move(spec));
     spec_files.push_back(file.string());
   }
   for (const auto& text : a.supervisors) {
