@@ -153,6 +153,7 @@ void register_paper(CLI::App& app) {
                    "none)",
                    0, 10000000)
       ->capture_default_str();
+  add_output_options(*cmd, a->common, false);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_paper_command(*a); });
 }

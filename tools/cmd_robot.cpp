@@ -46,6 +46,9 @@ struct simulate_args {
 };
 
 void run_simulate(const simulate_args& a) {
+  std::vector<std::filesystem::path> inputs = inputs_of(a.model, a.costs, a.supervisor_file);
+  inputs.push_back(a.scenario_file);
+  check_output(a.trace, inputs, a.common);
   const automaton plant = load_plant(a.model, a.costs, a.common);
   simulator sim(read_scenario(a.scenario_file), plant);
   const convention conv = parse_convention(a.convention);
@@ -112,6 +115,7 @@ struct evaluate_args {
 };
 
 void run_evaluate(const evaluate_args& a) {
+  check_output(a.figure, {a.model, a.scenario_file}, a.common);
   automaton plant = load_structure(a.model);  // its costs are identified, or --costs'
   simulator sim(read_scenario(a.scenario_file), plant);
   simulator_engine engine(sim);
@@ -239,6 +243,7 @@ void register_simulate(CLI::App& app) {
                    std::numeric_limits<std::uint64_t>::max())
       ->capture_default_str();
   cmd->add_option("--trace", a->trace, "Write the event traces, one mission per line");
+  add_output_options(*cmd, a->common, false);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_simulate(*a); });
 }
@@ -274,6 +279,7 @@ void register_evaluate(CLI::App& app) {
                    std::numeric_limits<std::uint64_t>::max())
       ->capture_default_str();
   cmd->add_option("--figure", a->figure, "Write Figure 5 (cumulative performance) as CSV");
+  add_output_options(*cmd, a->common, false);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_evaluate(*a); });
 }

@@ -50,6 +50,8 @@ void run_robot(const robot_args& a) {
     throw usage_error(fmt::format("--snapshot-mission {} is not among the missions {}..{}",
                                   snapshot_mission, a.first_mission,
                                   a.first_mission + a.missions - 1));
+  check_output(a.trace, {a.scenario_file}, a.common);
+  check_output(a.snapshot, {a.scenario_file}, a.common);
   const arena_scenario world = read_arena_scenario(a.scenario_file);
   const arena_runner runner(world);
 
@@ -172,6 +174,7 @@ void register_robot(CLI::App& app) {
   cmd->add_option("--token-file", a->token_file,
                   "The token for a DCM started with --auth (default: $MUSEL_TOKEN)");
   cmd->add_flag("-v,--verbose", a->verbose, "Print every event as it happens (stderr)");
+  add_output_options(*cmd, a->common, false);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_robot(*a); });
 }
