@@ -65,6 +65,11 @@ if(TARGET musel_cli)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_signal_temporaries.sh
                    $<TARGET_FILE:musel_cli> ${CMAKE_CURRENT_BINARY_DIR}/signal-scratch)
   set_tests_properties(cli_signal_temporaries PROPERTIES TIMEOUT 300)
+  # --max-states stops a product with a located error; progress only on a terminal.
+  add_test(NAME cli_progress_and_limits
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_progress_and_limits.py
+                   $<TARGET_FILE:musel_cli> ${CMAKE_CURRENT_BINARY_DIR}/progress-scratch)
+  set_tests_properties(cli_progress_and_limits PROPERTIES TIMEOUT 300)
   # Read-only targets, kept modes, links, output = input, pipes and the input size limit.
   add_test(NAME cli_output_files
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_output_files.sh

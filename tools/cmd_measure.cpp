@@ -7,6 +7,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "progress.hpp"
 #include "musel/error.hpp"
 #include "musel/io/results_json.hpp"
 #include "musel/measure/measure.hpp"
@@ -35,7 +36,13 @@ void run_measure(const measure_args& a) {
   automaton plant = load_plant(a.model, a.costs, a.common);
   if (plant.initial() == no_state)
     throw model_error(a.model.string() + ": the plant has no initial state");
+  terminal_progress progress("measure", !a.common.quiet);
+  options.on_iteration = [&](std::size_t it, double estimate) {
+    progress.count(it, options.max_iterations, "iterations",
+                   fmt::format("error about {:.2g}, target {:.2g}", estimate, options.tolerance));
+  };
   measure_result r = measure(plant, options);
+  progress.clear();
   const solve_report& rep = r.report;
 
   std::vector<state_id> shown;

@@ -6,6 +6,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "progress.hpp"
 #include "musel/io/dot.hpp"
 #include "musel/io/model_file.hpp"
 #include "musel/io/results_json.hpp"
@@ -47,13 +48,22 @@ void run_synthesize(const synthesize_args& a) {
   automaton plant = load_plant(a.model, a.costs, a.common);
   if (plant.initial() == no_state)
     throw model_error(a.model.string() + ": the plant has no initial state");
-  if (!a.common.quiet && isatty(STDERR_FILENO))
-    o.on_iteration = [](const synthesis_iteration& it, std::span<const double>) {
+  // A line per policy evaluation on a terminal (they are few and each says what changed),
+  // and the solver's progress within one while it runs.
+  terminal_progress progress("synthesize", !a.common.quiet);
+  if (progress.shown()) {
+    o.on_iteration = [&](const synthesis_iteration& it, std::span<const double>) {
+      progress.clear();
       std::cerr << fmt::format("musel: iteration {}: mu(initial) {:.12g}, {} states changed\n",
                                it.k, it.mu_initial, it.changed);
     };
+    o.measure.on_iteration = [&](std::size_t it, double estimate) {
+      progress.count(it, 0, "solver iterations", fmt::format("error about {:.2g}", estimate));
+    };
+  }
 
   synthesis_result r = synthesize(plant, o);
+  progress.clear();
   for (const auto& w : r.warnings) warn(a.common, w);
 
   if (a.output || a.dot) {
