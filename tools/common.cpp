@@ -58,9 +58,9 @@ void apply_costs_file(automaton& g, const std::filesystem::path& file,
 }
 
 void add_max_states_option(CLI::App& cmd, common_options& options) {
-  cmd.add_option("--max-states", options.max_states,
-                 "Stop composing past N states (default: what fits in the memory available)")
-      ->check(CLI::Range(std::size_t{1}, std::size_t{4294967294}));
+  add_whole_option(cmd, "--max-states", options.max_states,
+                   "Stop composing past N states (default: what fits in the memory available)", 1,
+                   4294967294);
 }
 
 namespace {
