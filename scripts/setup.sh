@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox graphviz
   libenki-dev libasio-dev libssl-dev zlib1g-dev
+  python3-dev pybind11-dev python3-numpy python3-scipy python3-pytest python3-networkx
 )
 # Optional extras for fuzzing (clang/libFuzzer); `scripts/setup.sh --fuzz`.
 if [[ "${1:-}" == "--fuzz" ]]; then packages+=(clang libclang-rt-14-dev); fi
