@@ -370,7 +370,7 @@ def compare(plant, *supervisors, names=None, convention="redistribute", open_loo
         elif isinstance(s, Automaton):
             labels.append(s.name or f"supervisor{i + 1}")
         else:
-            labels.append(_os.path.splitext(_os.path.basename(_os.fspath(s)))[0])
+            labels.append("")  # as the CLI names it: the automaton's name, else the file's stem
     if names is not None:
         labels = [str(x) for x in names]
         if len(labels) != len(sups):

@@ -38,3 +38,8 @@ class DCMError(Exception):
 class DCMUnavailable(ConnectionError):
     """The DCM cannot be reached any more (refused, closed, timed out, or a reply that is not
     one): the link stays closed until reconnect()."""
+
+
+for _cls in (ModelError, ParseError, DCMError, DCMUnavailable):
+    _cls.__module__ = "musel"
+del _cls

@@ -14,6 +14,7 @@
 #include "musel/identify/identify.hpp"
 #include "musel/identify/traces.hpp"
 #include "musel/io/identification.hpp"
+#include "musel/io/model_file.hpp"
 #include "musel/io/results_json.hpp"
 #include "musel/io/supervisor_file.hpp"
 #include "musel/io/traces.hpp"
@@ -65,9 +66,9 @@ supervisor supervisor_arg(const automaton& plant, const py::handle& s) {
   if (py::isinstance<policy_py>(s)) {
     const auto& p = s.cast<const policy_py&>();
     if (p.f.enabled.size() != plant.num_transitions())
-      throw model_error("the policy is for another plant (" +
-                        std::to_string(p.f.enabled.size()) + " transitions, this plant has " +
-                        std::to_string(plant.num_transitions()) + ")");
+      throw model_error("the policy is for another plant (" + std::to_string(p.f.enabled.size()) +
+                        " transitions, this plant has " + std::to_string(plant.num_transitions()) +
+                        ")");
     return p.f;
   }
   if (py::isinstance<automaton>(s)) return s.cast<const automaton&>();
@@ -92,9 +93,9 @@ std::vector<mission_trace> traces_arg(const py::handle& traces) {
     } else {
       for (const py::handle& e : mission) {
         if (!py::isinstance<py::str>(e))
-          throw py::type_error(fmt::format("traces: mission {} holds a {}, not an event name",
-                                           line, py::str(e.get_type().attr("__name__"))
-                                                     .cast<std::string>()));
+          throw py::type_error(
+              fmt::format("traces: mission {} holds a {}, not an event name", line,
+                          py::str(e.get_type().attr("__name__")).cast<std::string>()));
         t.events.push_back(e.cast<std::string>());
       }
     }
@@ -162,8 +163,8 @@ State feedback on a plant: for every plant transition whether the supervisor ena
             } else {
               const auto i = s.cast<std::int64_t>();
               if (i < 0 || static_cast<std::size_t>(i) >= p.plant->num_states())
-                throw model_error(fmt::format("state {} out of range ({} states)", i,
-                                              p.plant->num_states()));
+                throw model_error(
+                    fmt::format("state {} out of range ({} states)", i, p.plant->num_states()));
               q = static_cast<state_id>(i);
             }
             return as_names(*p.plant, enabled_controllable(*p.plant, p.f, q));
@@ -189,7 +190,10 @@ State feedback on a plant: for every plant transition whether the supervisor ena
       });
 
   m.def(
-      "permissive", [](automaton_ptr g) { return policy_py{g, permissive(*g)}; },
+      "permissive",
+      [](automaton_ptr g) {
+        return policy_py{g, permissive(*g)};
+      },
       py::arg("plant"), "The null supervisor: every transition enabled.");
   m.def(
       "read_supervisor",
@@ -235,8 +239,8 @@ void init_algorithms(py::module_& m) {
         if (!with_origin) return py::cast(g);
         const std::size_t n = g->num_states(), k = c.arity;
         py::array_t<state_id> origin = adopt(std::move(c.origin));
-        return py::make_tuple(g, origin.reshape({static_cast<py::ssize_t>(n),
-                                                 static_cast<py::ssize_t>(k)}));
+        return py::make_tuple(
+            g, origin.reshape({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(k)}));
       },
       py::arg("parts"), py::arg("name_states") = true, py::arg("separator") = "|",
       py::arg("max_states") = 0, py::arg("with_origin") = false);
@@ -272,27 +276,26 @@ void init_algorithms(py::module_& m) {
   py::class_<measure_py>(m, "MeasureResult", "μ of every state and what the solve did.")
       .def_readonly("mu", &measure_py::mu,
                     "μ per state (float64; the library's own buffer, no copy).")
-      .def_property_readonly("error_bound",
-                             [](const measure_py& r) { return r.report.error_bound; },
-                             "Certified bound on ‖μ − μ̂‖∞.")
-      .def_property_readonly("iterations",
-                             [](const measure_py& r) { return r.report.iterations; })
-      .def_property_readonly("solver",
-                             [](const measure_py& r) { return to_string(r.report.method); },
-                             "The method that produced μ: direct, gauss-seidel or bicgstab.")
+      .def_property_readonly(
+          "error_bound", [](const measure_py& r) { return r.report.error_bound; },
+          "Certified bound on ‖μ − μ̂‖∞.")
+      .def_property_readonly("iterations", [](const measure_py& r) { return r.report.iterations; })
+      .def_property_readonly(
+          "solver", [](const measure_py& r) { return to_string(r.report.method); },
+          "The method that produced μ: direct, gauss-seidel or bicgstab.")
       .def_property_readonly("status",
                              [](const measure_py& r) { return to_string(r.report.status); })
-      .def_property_readonly("converged",
-                             [](const measure_py& r) {
-                               return r.report.status == solve_status::converged;
-                             })
+      .def_property_readonly(
+          "converged",
+          [](const measure_py& r) { return r.report.status == solve_status::converged; })
       .def_property_readonly("residual", [](const measure_py& r) { return r.report.residual; })
       .def_property_readonly("max_row_sum",
                              [](const measure_py& r) { return r.report.max_row_sum; })
       .def_property_readonly("ill_conditioned",
                              [](const measure_py& r) { return r.report.ill_conditioned; })
-      .def_property_readonly("seconds", [](const measure_py& r) { return r.report.seconds; },
-                             "Wall time of the library call.")
+      .def_property_readonly(
+          "seconds", [](const measure_py& r) { return r.report.seconds; },
+          "Wall time of the library call.")
       .def_property_readonly("setup_seconds",
                              [](const measure_py& r) { return r.report.setup_seconds; })
       .def("report", [](const measure_py& r) { return to_python(solve_report_json(r.report)); })
@@ -304,8 +307,7 @@ void init_algorithms(py::module_& m) {
 
   m.def(
       "_measure",
-      [](const automaton& g, const std::string& solver, double tol,
-         std::size_t max_iterations) {
+      [](const automaton& g, const std::string& solver, double tol, std::size_t max_iterations) {
         measure_options o;
         o.method = solver_arg(solver);
         o.tolerance = tol;
@@ -342,16 +344,20 @@ void init_algorithms(py::module_& m) {
   // ---- synthesis -------------------------------------------------------------------------------
   py::class_<synthesis_py>(m, "Synthesis", "A synthesised supervisor: policy, closed loop, μ.")
       .def_property_readonly("policy",
-                             [](const synthesis_py& s) { return policy_py{s.plant, s.r.policy}; })
+                             [](const synthesis_py& s) {
+                               return policy_py{s.plant, s.r.policy};
+                             })
       .def_readonly("closed_loop", &synthesis_py::loop,
                     "The closed loop S/G (an Automaton on the plant's states).")
       .def_property_readonly(
-          "mu", [](py::object self) { return member_view(self.cast<const synthesis_py&>().r.mu, self); },
+          "mu",
+          [](py::object self) { return member_view(self.cast<const synthesis_py&>().r.mu, self); },
           "μ of the final policy for every plant state (a view, no copy).")
       .def_property_readonly("mu_initial",
                              [](const synthesis_py& s) { return s.r.mu.at(s.plant->initial()); })
-      .def_property_readonly("certificate", [](const synthesis_py& s) { return s.r.certificate; },
-                             "The largest one-step improvement left: optimal when <= tolerance.")
+      .def_property_readonly(
+          "certificate", [](const synthesis_py& s) { return s.r.certificate; },
+          "The largest one-step improvement left: optimal when <= tolerance.")
       .def_property_readonly("certificate_state",
                              [](const synthesis_py& s) -> py::object {
                                if (s.r.certificate_state == no_state) return py::none();
@@ -375,11 +381,12 @@ void init_algorithms(py::module_& m) {
           [](const synthesis_py& s) { return to_python(synthesis_to_json(*s.plant, s.r)); },
           "The JSON of `musel synthesize --json` (without the CLI's file keys).")
       .def("__repr__", [](const synthesis_py& s) {
-        return fmt::format("<Synthesis {} ({}): mu(initial) {:.12g}, {} evaluations, certificate "
-                           "{:.3g}>",
-                           to_string(s.r.rule), to_string(s.r.conv),
-                           s.r.mu.empty() ? 0.0 : s.r.mu.at(s.plant->initial()),
-                           s.r.iterations.size(), s.r.certificate);
+        return fmt::format(
+            "<Synthesis {} ({}): mu(initial) {:.12g}, {} evaluations, certificate "
+            "{:.3g}>",
+            to_string(s.r.rule), to_string(s.r.conv),
+            s.r.mu.empty() ? 0.0 : s.r.mu.at(s.plant->initial()), s.r.iterations.size(),
+            s.r.certificate);
       });
 
   m.def(
@@ -434,56 +441,56 @@ void init_algorithms(py::module_& m) {
       py::arg("plant"), py::arg("supervisor"), py::arg("convention") = "redistribute",
       "The closed loop S/G of a Policy, a supervisor Automaton or a supervisor file.");
 
-  m.def(
-      "_compare",
-      [](automaton_ptr plant, const py::list& supervisors, const std::vector<std::string>& names,
-         const std::string& conv_name, bool open_loop, bool optimal, bool paper,
-         double tolerance) {
-        const convention conv = parse_convention(conv_name);
-        if (plant->initial() == no_state) throw model_error("the plant has no initial state");
-        std::vector<compared_loop> loops;
-        auto add = [&](std::string name, std::string kind, std::string file, closed_loop cl) {
-          loops.push_back({std::move(name), std::move(kind), std::move(file), std::move(cl), {}});
-        };
-        if (open_loop) add("plant", "plant", "", apply(*plant, permissive(*plant), conv));
-        for (std::size_t i = 0; i < supervisors.size(); ++i) {
-          const py::handle s = supervisors[i];
-          const bool is_file = !py::isinstance<policy_py>(s) && !py::isinstance<automaton>(s);
-          supervisor sup = supervisor_arg(*plant, s);
-          const bool feedback = std::holds_alternative<state_feedback>(sup);
-          std::string file = is_file ? s.cast<std::filesystem::path>().string() : "";
-          add(names.at(i), feedback ? "state feedback" : "automaton", file,
-              apply(*plant, sup, conv));
-        }
-        for (auto [flag, rule] : {std::pair{optimal, synthesis_rule::optimal},
-                                  std::pair{paper, synthesis_rule::paper}}) {
-          if (!flag) continue;
-          synthesis_options o;
-          o.rule = rule;
-          o.conv = conv;
-          py::gil_scoped_release nogil;
-          synthesis_result r = synthesize(*plant, o);
-          add(to_string(rule), "synthesized", "", apply(*plant, r.policy, conv));
-        }
-        if (loops.empty())
-          throw model_error(
-              "nothing to compare: give supervisors, open_loop, optimal or paper");
-        loop_comparison c;
-        {
-          py::gil_scoped_release nogil;
-          c = compare_loops(std::move(loops), tolerance);
-        }
-        return to_python(comparison_to_json(c));
-      });
+  m.def("_compare", [](automaton_ptr plant, const py::list& supervisors,
+                       const std::vector<std::string>& names, const std::string& conv_name,
+                       bool open_loop, bool optimal, bool paper, double tolerance) {
+    const convention conv = parse_convention(conv_name);
+    if (plant->initial() == no_state) throw model_error("the plant has no initial state");
+    std::vector<compared_loop> loops;
+    auto add = [&](std::string name, std::string kind, std::string file, closed_loop cl) {
+      loops.push_back({std::move(name), std::move(kind), std::move(file), std::move(cl), {}});
+    };
+    if (open_loop) add("plant", "plant", "", apply(*plant, permissive(*plant), conv));
+    for (std::size_t i = 0; i < supervisors.size(); ++i) {
+      const py::handle s = supervisors[i];
+      const bool is_file = !py::isinstance<policy_py>(s) && !py::isinstance<automaton>(s);
+      supervisor sup = supervisor_arg(*plant, s);
+      const bool feedback = std::holds_alternative<state_feedback>(sup);
+      std::string file = is_file ? s.cast<std::filesystem::path>().string() : "";
+      std::string name = names.at(i);
+      if (name.empty()) {  // as `musel compare` names a file
+        name = std::filesystem::path(file).stem().string();
+        if (!feedback && !std::get<automaton>(sup).name().empty())
+          name = std::get<automaton>(sup).name();
+      }
+      add(name, feedback ? "state feedback" : "automaton", file, apply(*plant, sup, conv));
+    }
+    for (auto [flag, rule] :
+         {std::pair{optimal, synthesis_rule::optimal}, std::pair{paper, synthesis_rule::paper}}) {
+      if (!flag) continue;
+      synthesis_options o;
+      o.rule = rule;
+      o.conv = conv;
+      py::gil_scoped_release nogil;
+      synthesis_result r = synthesize(*plant, o);
+      add(to_string(rule), "synthesized", "", apply(*plant, r.policy, conv));
+    }
+    if (loops.empty())
+      throw model_error("nothing to compare: give supervisors, open_loop, optimal or paper");
+    loop_comparison c;
+    {
+      py::gil_scoped_release nogil;
+      c = compare_loops(std::move(loops), tolerance);
+    }
+    return to_python(comparison_to_json(c));
+  });
 
   // ---- identification -------------------------------------------------------------------------
   py::class_<identification_py>(m, "Identification",
                                 "Event costs estimated from traces, with visits and accuracy.")
-      .def_property_readonly("plant",
-                             [](const identification_py& i) {
-                               return automaton_ptr(i.id, &i.id->plant);
-                             },
-                             "The plant with the identified costs (the fallback where unvisited).")
+      .def_property_readonly(
+          "plant", [](const identification_py& i) { return automaton_ptr(i.id, &i.id->plant); },
+          "The plant with the identified costs (the fallback where unvisited).")
       .def_property_readonly(
           "costs",
           [](py::object self) {
@@ -493,37 +500,46 @@ void init_algorithms(py::module_& m) {
           "The identified cost of every transition (CSR order; a view).")
       .def_property_readonly(
           "visits",
-          [](py::object self) { return member_view(self.cast<const identification_py&>().id->visits, self); },
+          [](py::object self) {
+            return member_view(self.cast<const identification_py&>().id->visits, self);
+          },
           "N(q): visits of every state (a view).")
       .def_property_readonly(
           "counts",
-          [](py::object self) { return member_view(self.cast<const identification_py&>().id->counts, self); },
+          [](py::object self) {
+            return member_view(self.cast<const identification_py&>().id->counts, self);
+          },
           "N(q, σ): occurrences of every transition (a view).")
       .def_property_readonly(
           "others",
-          [](py::object self) { return member_view(self.cast<const identification_py&>().id->others, self); },
+          [](py::object self) {
+            return member_view(self.cast<const identification_py&>().id->others, self);
+          },
           "Unmodelled events and exits counted at every state (a view).")
       .def_property_readonly(
           "epsilon",
-          [](py::object self) { return member_view(self.cast<const identification_py&>().id->epsilon, self); },
+          [](py::object self) {
+            return member_view(self.cast<const identification_py&>().id->epsilon, self);
+          },
           "Hoeffding accuracy reached at every state (inf where unvisited; a view).")
       .def_property_readonly("unvisited",
                              [](py::object self) {
-                               return member_view(self.cast<const identification_py&>().id->unvisited, self);
+                               return member_view(
+                                   self.cast<const identification_py&>().id->unvisited, self);
                              })
-      .def_property_readonly("unmodelled",
-                             [](const identification_py& i) {
-                               py::list out;
-                               for (const auto& u : i.id->unmodelled)
-                                 out.append(py::dict(
-                                     py::arg("state") = i.id->plant.state_name(u.state),
-                                     py::arg("event") = u.event, py::arg("count") = u.count,
-                                     py::arg("in_alphabet") = u.in_alphabet,
-                                     py::arg("first_line") = u.first_line));
-                               return out;
-                             },
-                             "Events the model does not allow where they happened, largest "
-                             "count first.")
+      .def_property_readonly(
+          "unmodelled",
+          [](const identification_py& i) {
+            py::list out;
+            for (const auto& u : i.id->unmodelled)
+              out.append(py::dict(py::arg("state") = i.id->plant.state_name(u.state),
+                                  py::arg("event") = u.event, py::arg("count") = u.count,
+                                  py::arg("in_alphabet") = u.in_alphabet,
+                                  py::arg("first_line") = u.first_line));
+            return out;
+          },
+          "Events the model does not allow where they happened, largest "
+          "count first.")
       .def_property_readonly("missions", [](const identification_py& i) { return i.id->missions; })
       .def_property_readonly("events", [](const identification_py& i) { return i.id->events; })
       .def_property_readonly("resyncs", [](const identification_py& i) { return i.id->resyncs; })
@@ -535,8 +551,9 @@ void init_algorithms(py::module_& m) {
                              [](const identification_py& i) { return i.id->min_visits(); })
       .def_property_readonly("worst_epsilon",
                              [](const identification_py& i) { return i.id->worst_epsilon(); })
-      .def("accuracy", [](const identification_py& i) { return accuracy_phrase(*i.id); },
-           "The accuracy at the fewest visits, for people.")
+      .def(
+          "accuracy", [](const identification_py& i) { return accuracy_phrase(*i.id); },
+          "The accuracy at the fewest visits, for people.")
       .def(
           "to_dict",
           [](const identification_py& i, bool per_state) {
@@ -603,7 +620,8 @@ void init_algorithms(py::module_& m) {
       [](const std::filesystem::path& file, const py::object& traces) {
         write_file_atomically(file, to_trace_text(traces_arg(traces)));
       },
-      py::arg("path"), py::arg("traces"), "Writes missions (lists of event names) as a trace file.");
+      py::arg("path"), py::arg("traces"),
+      "Writes missions (lists of event names) as a trace file.");
 
   // ---- generators -----------------------------------------------------------------------------
   m.def(
@@ -624,8 +642,8 @@ void init_algorithms(py::module_& m) {
         return share(random_chain(n, successors, lo, hi, controllable, seed));
       },
       py::arg("n"), py::arg("successors") = 10, py::arg("total_cost_lo") = 0.90,
-      py::arg("total_cost_hi") = 0.99, py::arg("controllable_fraction") = 0.0,
-      py::arg("seed") = 1, "A large seeded random chain (the measure benchmark's family).");
+      py::arg("total_cost_hi") = 0.99, py::arg("controllable_fraction") = 0.0, py::arg("seed") = 1,
+      "A large seeded random chain (the measure benchmark's family).");
 }
 
 }  // namespace musel::python

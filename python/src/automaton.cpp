@@ -109,8 +109,8 @@ event_id event_arg(const automaton& g, const py::object& e) {
     const std::string name = e.cast<std::string>();
     auto found = g.events().find(name);
     if (!found)
-      throw model_error(fmt::format("unknown event '{}'{}", name,
-                                    did_you_mean(name, g.events().names())));
+      throw model_error(
+          fmt::format("unknown event '{}'{}", name, did_you_mean(name, g.events().names())));
     return *found;
   }
   const auto i = e.cast<std::int64_t>();
@@ -138,8 +138,8 @@ automaton_ptr read_plant(const std::filesystem::path& file,
 
 automaton_ptr with_cost_vector(const automaton& g, const f64_array& costs) {
   if (static_cast<std::size_t>(costs.size()) != g.num_transitions())
-    throw model_error(fmt::format("{} costs given for {} transitions", costs.size(),
-                                  g.num_transitions()));
+    throw model_error(
+        fmt::format("{} costs given for {} transitions", costs.size(), g.num_transitions()));
   std::vector<double> c(costs.data(), costs.data() + costs.size());
   py::gil_scoped_release nogil;
   automaton out = g;
@@ -166,8 +166,7 @@ numpy arrays it hands out are read-only views that keep it alive.
           [](automaton& g, std::string n) { g.set_name(std::move(n)); }, "The automaton's name.")
       .def_property_readonly("num_states", &automaton::num_states)
       .def_property_readonly("num_transitions", &automaton::num_transitions)
-      .def_property_readonly("num_events",
-                             [](const automaton& g) { return g.events().size(); })
+      .def_property_readonly("num_events", [](const automaton& g) { return g.events().size(); })
       .def_property_readonly(
           "initial",
           [](const automaton& g) -> py::object {
@@ -252,18 +251,18 @@ numpy arrays it hands out are read-only views that keep it alive.
             return out;
           },
           "Marked flag of every state (a copy).")
-      .def("state_name", [](const automaton& g, state_id s) {
-        if (s >= g.num_states())
-          throw model_error(fmt::format("state {} out of range ({} states)", s, g.num_states()));
-        return g.state_name(s);
-      })
+      .def("state_name",
+           [](const automaton& g, state_id s) {
+             if (s >= g.num_states())
+               throw model_error(
+                   fmt::format("state {} out of range ({} states)", s, g.num_states()));
+             return g.state_name(s);
+           })
       .def(
-          "state_index",
-          [](const automaton& g, const py::object& s) { return state_arg(g, s); },
+          "state_index", [](const automaton& g, const py::object& s) { return state_arg(g, s); },
           "The index of a state given by name (or index); ModelError when there is none.")
       .def(
-          "event_index",
-          [](const automaton& g, const py::object& e) { return event_arg(g, e); },
+          "event_index", [](const automaton& g, const py::object& e) { return event_arg(g, e); },
           "The id of an event given by name (or id); ModelError when there is none.")
       .def(
           "next",

@@ -18,12 +18,12 @@ py::array_t<bool> bools(const std::vector<bool>& v) {
 }
 
 py::object to_python(const nlohmann::json& j) {
-  static py::handle loads = py::module_::import("json").attr("loads").release();
+  static py::handle loads = py::object(py::module_::import("json").attr("loads")).release();
   return loads(j.dump());
 }
 
 py::object to_python(const nlohmann::ordered_json& j) {
-  static py::handle loads = py::module_::import("json").attr("loads").release();
+  static py::handle loads = py::object(py::module_::import("json").attr("loads")).release();
   return loads(j.dump());
 }
 
@@ -41,7 +41,7 @@ namespace {
 // interpreter, so they are never released).
 PyObject* error_class(const char* name) {
   py::object errors = py::module_::import("musel._errors");
-  return errors.attr(name).release().ptr();
+  return py::object(errors.attr(name)).release().ptr();
 }
 
 void raise_parse_error(const parse_error& e) {

@@ -102,8 +102,8 @@ void init_robot(py::module_& m) {
         }
         return to_python(j);
       },
-      py::arg("robot_dir"), py::arg("out"), py::arg("seed"), py::arg("engine"),
-      py::arg("threads"), py::arg("figures"), py::arg("adaptation"), py::arg("learn_missions"),
+      py::arg("robot_dir"), py::arg("out"), py::arg("seed"), py::arg("engine"), py::arg("threads"),
+      py::arg("figures"), py::arg("adaptation"), py::arg("learn_missions"),
       py::arg("stationary_missions"));
 }
 
