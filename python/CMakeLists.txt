@@ -82,4 +82,10 @@ if(MUSEL_BUILD_TESTS)
            COMMAND ${Python_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/python/session.py
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(python_example PROPERTIES ENVIRONMENT "${env}" TIMEOUT 120)
+  # docs/python.md is a doctest: its worked session must print what the page says.
+  add_test(NAME python_docs
+           COMMAND ${Python_EXECUTABLE} -m doctest -o ELLIPSIS -o NORMALIZE_WHITESPACE
+                   ${PROJECT_SOURCE_DIR}/docs/python.md
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python_docs PROPERTIES ENVIRONMENT "${env}" TIMEOUT 120)
 endif()

@@ -16,7 +16,8 @@ import re
 import sys
 
 # Bottom to top. A folder name is its path below include/musel/ or src/; "musel" stands for
-# the top-level headers (error.hpp, fwd.hpp) and "tools" for the command line.
+# the top-level headers (error.hpp, fwd.hpp), "tools" for the command line and "python" for the
+# Python module's bindings (python/src/): front-ends, which include neither each other.
 LAYERS = [
     # musel::musel, the generic toolkit
     ["musel"],
@@ -36,12 +37,12 @@ LAYERS = [
     ["robot/testbed"],
     ["robot/experiment"],
     ["robot/report"],
-    # the front-end
-    ["tools"],
+    # the front-ends
+    ["tools", "python"],
 ]
 
 RANK = {folder: i for i, layer in enumerate(LAYERS) for folder in layer}
-PRIVATE_ROOTS = {f.split("/")[0] for f in RANK} - {"musel", "tools"}
+PRIVATE_ROOTS = {f.split("/")[0] for f in RANK} - {"musel", "tools", "python"}
 INCLUDE = re.compile(r'^\s*#\s*include\s*[<"]([^>"]+)[>"]')
 
 
@@ -63,8 +64,8 @@ def folder_of_include(target: str):
 
 def folder_of_file(root: pathlib.Path, path: pathlib.Path):
     rel = path.relative_to(root).parts
-    if rel[0] == "tools":
-        return "tools"
+    if rel[0] in ("tools", "python"):
+        return rel[0]
     if rel[0] == "include":
         rel = rel[2:]  # include/musel/...
     elif rel[0] == "src":
@@ -90,7 +91,7 @@ def main(argv):
     elif args:
         print(__doc__.strip(), file=sys.stderr)
         return 2
-    files = sorted(p for d in ("include", "src", "tools") if (root / d).is_dir()
+    files = sorted(p for d in ("include", "src", "tools", "python") if (root / d).is_dir()
                    for p in (root / d).rglob("*") if p.suffix in {".hpp", ".cpp", ".h"})
     problems = []
     for path in files:
