@@ -82,6 +82,16 @@ if(MUSEL_BUILD_TESTS)
            COMMAND ${Python_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/python/session.py
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(python_example PROPERTIES ENVIRONMENT "${env}" TIMEOUT 120)
+  # The installed package imports from the prefix alone (when it goes under the prefix).
+  if(NOT IS_ABSOLUTE "${MUSEL_PYTHON_INSTALL_DIR}")
+    add_test(NAME python_install
+             COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                     -DSCRATCH=${CMAKE_CURRENT_BINARY_DIR}/install-scratch
+                     -DPYTHON=${Python_EXECUTABLE} -DSITE=${MUSEL_PYTHON_INSTALL_DIR}
+                     -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                     -P ${CMAKE_CURRENT_SOURCE_DIR}/tests/check_install.cmake)
+    set_tests_properties(python_install PROPERTIES TIMEOUT 300)
+  endif()
   # docs/python.md is a doctest: its worked session must print what the page says.
   add_test(NAME python_docs
            COMMAND ${Python_EXECUTABLE} -m doctest -o ELLIPSIS -o NORMALIZE_WHITESPACE
