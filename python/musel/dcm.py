@@ -61,7 +61,7 @@ class Client:
     timeout: seconds a request may wait for its reply; connect_timeout: for connecting and the
     greeting."""
 
-    def __init__(self, host="127.0.0.1", port=0, token=None, timeout=10.0, connect_timeout=5.0):
+    def __init__(self, host, port, token=None, timeout=10.0, connect_timeout=5.0):
         self._link = _core.TcpLink(host, int(port), token or "", timeout, connect_timeout)
         self.host, self.port = host, int(port)
 

@@ -16,6 +16,7 @@ endforeach()
 execute_process(
   COMMAND ${CMAKE_COMMAND} -E env --unset=PYTHONPATH PYTHONPATH=${site} PYTHONDONTWRITEBYTECODE=1
           ${PYTHON} -c "import musel, sys; assert musel.__file__.startswith(sys.argv[1]), musel.__file__; r = musel.measure(musel.read(sys.argv[2])); assert abs(r.mu[0] - 15/77) < 1e-15; print('installed musel works:', musel.__file__)" "${site}" "${SOURCE_DIR}/examples/three-state-machine.yaml"
+  WORKING_DIRECTORY "${SCRATCH}"  # not the build tree's python/, which holds a musel too
   RESULT_VARIABLE code OUTPUT_VARIABLE out ERROR_VARIABLE err)
 if(NOT code EQUAL 0)
   message(FATAL_ERROR "import from ${site} failed:\n${out}${err}")
