@@ -23,7 +23,8 @@ build: setup $(BUILD)/CMakeCache.txt
 run: build
 	$(BUILD)/tools/musel paper --engine enki --out out/paper
 
-## Every test, through ctest (the include layering among them); then the toolkit alone.
+## Every test, through ctest (the include layering and the Python module's pytest suites,
+## python_*, among them); then the toolkit alone.
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) --timeout 600
 	$(MAKE) --no-print-directory test-core
