@@ -312,6 +312,11 @@ void init_algorithms(py::module_& m) {
         o.method = solver_arg(solver);
         o.tolerance = tol;
         o.max_iterations = max_iterations;
+        // Ctrl-C between the iterative solvers' iterations (every 16th: taking the GIL costs).
+        const signal_check check;
+        o.on_iteration = [&check](std::size_t it, double) {
+          if (it % 16 == 0) check();
+        };
         measure_result r;
         {
           py::gil_scoped_release nogil;

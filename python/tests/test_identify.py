@@ -45,6 +45,9 @@ def test_identify_file_agrees_with_the_cli(cli, tmp_path):
     d = id_.to_dict()
     for key in ("model", "traces", "output"):
         j.pop(key, None)
+    # The CLI adds its --unvisited choice and how many states fell back to it.
+    assert j.pop("fallback") == "uniform"
+    assert j.pop("fallback_states") == len(d["unvisited"])
     assert d == j
     assert id_.plant.costs_csv() == out.read_text()
     # lists of lists give the same answer as the file

@@ -43,3 +43,19 @@ def test_ctrl_c_interrupts_synthesis():
     assert time.monotonic() - start < 30
     # the module still works afterwards
     assert musel.measure(musel.random_plant(5, 2, 1, 0.5, 1)).converged
+
+
+def test_ctrl_c_interrupts_measure():
+    # Gauss-Seidel on a chain whose costs sum close to 1: many sweeps, each checked for Ctrl-C
+    # every 16th through measure_options::on_iteration.
+    chain = musel.random_chain(1_000_000, seed=5)
+    timer = threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT))
+    start = time.monotonic()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            musel.measure(chain, solver="gauss-seidel", tol=1e-300, max_iterations=10_000_000)
+    finally:
+        timer.cancel()
+    assert time.monotonic() - start < 30
+    assert musel.measure(musel.random_plant(5, 2, 1, 0.5, 1)).converged
