@@ -400,9 +400,9 @@ TEST(Compose, ManyPartsUseTheGenericPath) {
   EXPECT_EQ(c.plant.state_name(63), "busy|busy|busy|busy|busy|busy");
 }
 
-TEST(Compose, LargeProductMatchesInterleavingCount) {
-  // Two disjoint 300-state cycles interleave completely: 90000 states, 180000 transitions.
-  // Large enough to make the hash table grow many times.
+// Two disjoint 300-state cycles (events x and y): their product interleaves completely, 90000
+// states and 180000 transitions.
+std::pair<automaton, automaton> two_cycles() {
   auto t = table_of({{"x", true}, {"y", false}});
   auto cycle = [&](event_id e) {
     automaton_builder b(t);
@@ -411,7 +411,13 @@ TEST(Compose, LargeProductMatchesInterleavingCount) {
     b.set_initial(0);
     return std::move(b).build();
   };
-  automaton g1 = cycle(0), g2 = cycle(1);
+  return {cycle(0), cycle(1)};
+}
+
+TEST(Compose, LargeProductMatchesInterleavingCount) {
+  // Two disjoint 300-state cycles interleave completely: 90000 states, 180000 transitions.
+  // Large enough to make the hash table grow many times.
+  const auto [g1, g2] = two_cycles();
   composition c = compose({&g1, &g2});
   ASSERT_EQ(c.plant.num_states(), 90000u);
   EXPECT_EQ(c.plant.num_transitions(), 180000u);
@@ -436,15 +442,7 @@ TEST(Compose, AStateLimitStopsTheProductAndSaysHowFarItGot) {
   // The 90000-state product of two 300-cycles, limited to 50000 states: the search is
   // breadth-first, so when state 50000 is found the explored ones are those with fewer
   // successors found than that.
-  auto t = table_of({{"x", true}, {"y", false}});
-  auto cycle = [&](event_id e) {
-    automaton_builder b(t);
-    for (int i = 0; i < 300; ++i) b.add_state();
-    for (state_id i = 0; i < 300; ++i) b.add_transition(i, e, (i + 1) % 300);
-    b.set_initial(0);
-    return std::move(b).build();
-  };
-  automaton g1 = cycle(0), g2 = cycle(1);
+  const auto [g1, g2] = two_cycles();
   compose_options o;
   o.max_states = 50000;
   std::vector<std::pair<std::size_t, std::size_t>> progress;

@@ -187,6 +187,36 @@ drift_baseline make_baseline(const automaton& g, const state_feedback* policy) {
   return b;
 }
 
+namespace {
+
+// The statistic, threshold and α of a tested state: its window against `compared(t)` (the
+// baseline's expectation, or a reference sample's frequency), outcome by outcome, the commands
+// pooled; the half-width of n_eff visits (n for one sample, 1/(1/n + 1/r) for two).
+template <class Compared>
+void score(state_test& r, const online_estimator& est, const drift_baseline& b, state_id q,
+           const drift_options& o, Compared compared, double n_eff) {
+  const auto& offsets = est.plant().offsets();
+  double pool_estimate = 0.0, pool_compared = 0.0;
+  for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
+    if (b.disabled[t]) continue;
+    if (b.pooled[t]) {
+      pool_estimate += est.estimate(q, t);
+      pool_compared += compared(t);
+      continue;
+    }
+    r.drift.statistic = std::max(r.drift.statistic, std::abs(est.estimate(q, t) - compared(t)));
+  }
+  r.drift.statistic = std::max(r.drift.statistic, std::abs(pool_estimate - pool_compared));
+  const double m = static_cast<double>(std::max<std::size_t>(b.total_outcomes, 1));
+  const double k = static_cast<double>(std::max<std::size_t>(o.tests_per_window, 1));
+  r.drift.threshold =
+      o.epsilon + (1.0 - est.theta()) * std::sqrt(std::log(2.0 * k * m / o.delta) / (2.0 * n_eff));
+  r.drift.drifted = r.drift.statistic > r.drift.threshold;
+  r.alpha = o.delta * static_cast<double>(b.outcomes[q]) / (k * m);
+}
+
+}  // namespace
+
 state_test test_state_drift(const online_estimator& est, const drift_baseline& b, state_id q,
                             const drift_options& o) {
   check_drift_options(o);
@@ -195,25 +225,9 @@ state_test test_state_drift(const online_estimator& est, const drift_baseline& b
   r.drift.visits = est.recent_visits(q);
   r.drift.tested = b.outcomes[q] > 0 && r.drift.visits >= std::max<std::size_t>(o.min_visits, 1);
   if (!r.drift.tested) return r;
-  const auto& offsets = est.plant().offsets();
-  double pool_estimate = 0.0, pool_expected = 0.0;
-  for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
-    if (b.disabled[t]) continue;
-    if (b.pooled[t]) {
-      pool_estimate += est.estimate(q, t);
-      pool_expected += b.expected[t];
-      continue;
-    }
-    r.drift.statistic = std::max(r.drift.statistic, std::abs(est.estimate(q, t) - b.expected[t]));
-  }
-  r.drift.statistic = std::max(r.drift.statistic, std::abs(pool_estimate - pool_expected));
-  const double m = static_cast<double>(std::max<std::size_t>(b.total_outcomes, 1));
-  const double k = static_cast<double>(std::max<std::size_t>(o.tests_per_window, 1));
-  r.drift.threshold =
-      o.epsilon + (1.0 - est.theta()) * std::sqrt(std::log(2.0 * k * m / o.delta) /
-                                                  (2.0 * static_cast<double>(r.drift.visits)));
-  r.drift.drifted = r.drift.statistic > r.drift.threshold;
-  r.alpha = o.delta * static_cast<double>(b.outcomes[q]) / (k * m);
+  score(
+      r, est, b, q, o, [&](std::size_t t) { return b.expected[t]; },
+      static_cast<double>(r.drift.visits));
   return r;
 }
 
@@ -263,27 +277,10 @@ state_test test_state_against_reference(const online_estimator& est, const refer
   const std::size_t least = std::max<std::size_t>(o.min_visits, 1);
   r.drift.tested = b.outcomes[q] > 0 && r.drift.visits >= least && ref.complete(q);
   if (!r.drift.tested) return r;
-  const auto& offsets = est.plant().offsets();
-  double pool_estimate = 0.0, pool_reference = 0.0;
-  for (std::size_t t = offsets[q]; t < offsets[q + 1]; ++t) {
-    if (b.disabled[t]) continue;
-    if (b.pooled[t]) {
-      pool_estimate += est.estimate(q, t);
-      pool_reference += ref.frequency(t);
-      continue;
-    }
-    r.drift.statistic =
-        std::max(r.drift.statistic, std::abs(est.estimate(q, t) - ref.frequency(t)));
-  }
-  r.drift.statistic = std::max(r.drift.statistic, std::abs(pool_estimate - pool_reference));
-  const double m = static_cast<double>(std::max<std::size_t>(b.total_outcomes, 1));
-  const double k = static_cast<double>(std::max<std::size_t>(o.tests_per_window, 1));
   const double spread = 1.0 / static_cast<double>(r.drift.visits) +
                         1.0 / static_cast<double>(r.drift.reference_visits);
-  r.drift.threshold =
-      o.epsilon + (1.0 - est.theta()) * std::sqrt(std::log(2.0 * k * m / o.delta) * spread / 2.0);
-  r.drift.drifted = r.drift.statistic > r.drift.threshold;
-  r.alpha = o.delta * static_cast<double>(b.outcomes[q]) / (k * m);
+  score(
+      r, est, b, q, o, [&](std::size_t t) { return ref.frequency(t); }, 1.0 / spread);
   return r;
 }
 
