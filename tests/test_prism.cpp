@@ -197,11 +197,15 @@ TEST(Prism, DecisionProcessOfTheCounterexample) {
   ASSERT_EQ(p.rows[q0].size(), 4u);  // {}, {a}, {b}, {a, b}: u keeps q0 alive
   EXPECT_EQ(p.actions[q0][3], "e_a_b");
   EXPECT_EQ(p.actions[*g.find_state("q1")][0], "all");
-  EXPECT_NEAR(expected_reward_to_sink(p)[q0], -2.0 / 11, 1e-12);
+  // χ is signed: the rewards are shifted by c·(1 − T(q)) to be non-negative, and the value is
+  // μ + c.
+  EXPECT_GT(m.reward_shift, 0.0);
+  EXPECT_NEAR(expected_reward_to_sink(p)[q0] - m.reward_shift, -2.0 / 11, 1e-12);
   o.single = true;
-  parsed single = parse(to_prism_mdp(g, o));
+  const prism_model ms = to_prism_mdp(g, o);
+  parsed single = parse(ms);
   ASSERT_EQ(single.rows[q0].size(), 2u);
-  EXPECT_NEAR(expected_reward_to_sink(single)[q0], -9.0 / 22, 1e-12);
+  EXPECT_NEAR(expected_reward_to_sink(single)[q0] - ms.reward_shift, -9.0 / 22, 1e-12);
   o.single = false;
   o.max_choices = 2;
   EXPECT_THROW(to_prism_mdp(g, o), model_error);
@@ -213,13 +217,56 @@ TEST(Prism, DecisionProcessMatchesSynthesisOnRandomPlants) {
       automaton g = random_plant(3 + seed % 4, 4, 3, 0.6, seed);
       prism_mdp_options o;
       o.conv = c;
-      auto v = expected_reward_to_sink(parse(to_prism_mdp(g, o)));
+      const prism_model m = to_prism_mdp(g, o);
+      const parsed p = parse(m);
+      // Every reward is non-negative (PRISM refuses others), and the least shift that does it.
+      const auto totals = total_costs(g);
+      double least = 0.0;
+      for (state_id s = 0; s < g.num_states(); ++s) {
+        EXPECT_GE(p.reward[s], 0.0) << "seed " << seed;
+        least = std::max(least, -g.chi(s) / (1.0 - totals[s]));
+      }
+      EXPECT_EQ(m.reward_shift, least) << "seed " << seed;
+      auto v = expected_reward_to_sink(p);
       synthesis_options so;
       so.conv = c;
       auto r = synthesize(g, so);
       for (state_id s = 0; s < g.num_states(); ++s)
-        EXPECT_NEAR(v[s], r.mu[s], 1e-10) << "seed " << seed << " " << to_string(c);
+        EXPECT_NEAR(v[s] - m.reward_shift, r.mu[s], 1e-10)
+            << "seed " << seed << " " << to_string(c);
     }
+}
+
+TEST(Prism, TheRewardsStaySignedWhereAChoiceLosesItsStatesMass) {
+  // q0 (χ −0.5) has only the controllable a: with allow_deadlock the choice that disables it
+  // ends the run there with probability 1 under redistribute, not 1 − T(q0), and c·(1 − T)
+  // would no longer add c to its value: no shift, and the reason. Under selfloop the disabled
+  // mass stays a self-loop and the shift is exact.
+  auto events = std::make_shared<event_table>();
+  const event_id a = events->add("a", true), u = events->add("u", false);
+  automaton_builder b(events, "deadlock");
+  const state_id q0 = b.add_state("q0", -0.5), q1 = b.add_state("q1", 1.0);
+  b.set_initial(q0);
+  b.add_transition(q0, a, q1, 0.5);
+  b.add_transition(q1, u, q0, 0.5);
+  const automaton g = std::move(b).build();
+  prism_mdp_options o;
+  o.allow_deadlock = true;
+  const prism_model signed_rewards = to_prism_mdp(g, o);
+  EXPECT_EQ(signed_rewards.reward_shift, 0.0);
+  EXPECT_EQ(signed_rewards.unshifted_because.rfind("state 'q0' has a choice", 0), 0u);
+  EXPECT_NEAR(expected_reward_to_sink(parse(signed_rewards))[q0],
+              synthesize(g, {.allow_deadlock = true}).mu[q0], 1e-10);
+  o.conv = convention::selfloop;
+  const prism_model m = to_prism_mdp(g, o);
+  EXPECT_DOUBLE_EQ(m.reward_shift, 1.0);  // −χ(q0)/(1 − T(q0)) = 0.5/0.5
+  synthesis_options so;
+  so.conv = convention::selfloop;
+  so.allow_deadlock = true;
+  const auto r = synthesize(g, so);
+  const auto v = expected_reward_to_sink(parse(m));
+  EXPECT_NEAR(v[q0] - m.reward_shift, r.mu[q0], 1e-10);
+  EXPECT_NEAR(v[q1] - m.reward_shift, r.mu[q1], 1e-10);
 }
 
 TEST(Prism, WritesTheFiles) {

@@ -93,6 +93,9 @@ void run_export(const export_args& a) {
       j["transitions"] = pm.transitions;
       j["sink"] = pm.states - 1;
       j["property"] = property;
+      j["reward_shift"] = pm.reward_shift;
+      j["unshifted_because"] = pm.unshifted_because.empty() ? nlohmann::json(nullptr)
+                                                            : nlohmann::json(pm.unshifted_because);
     }
     print_json(j);
     return;
@@ -104,6 +107,12 @@ void run_export(const export_args& a) {
         "mu is the value of {} with the state rewards (see docs/synthesis.md)\n",
         pm.states, pm.states - 1, pm.transitions,
         pm.mdp ? fmt::format(" in {} choices", pm.choices) : std::string(), property);
+    if (!pm.unshifted_because.empty()) warn(a.common, pm.unshifted_because);
+    if (pm.reward_shift > 0.0)
+      std::cout << fmt::format(
+          "the rewards are chi(q) + c*(1 - T(q)) with c = {} (PRISM refuses negative rewards): "
+          "mu = value - c\n",
+          pm.reward_shift);
   }
 }
 }  // namespace

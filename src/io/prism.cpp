@@ -71,7 +71,8 @@ void rewards(const automaton& g, prism_model& m) {
 }
 
 // The PRISM-language text of a model given as rows[state][choice].
-std::string language(const automaton& g, bool mdp, const std::vector<std::vector<row>>& rows) {
+std::string language(const automaton& g, bool mdp, const std::vector<std::vector<row>>& rows,
+                     const std::vector<double>& reward, double shift) {
   const std::size_t n = g.num_states();
   std::string out = fmt::format(
       "// {} exported by musel: state i of the model is s = i, the sink is s = {}.\n{}\n\n"
@@ -85,9 +86,15 @@ std::string language(const automaton& g, bool mdp, const std::vector<std::vector
         out += fmt::format("{}{}:(s'={})", k > 0 ? " + " : "", r[k].second, r[k].first);
       out += ";\n";
     }
-  out += fmt::format("  [] s={} -> 1:(s'={});\nendmodule\n\nrewards \"chi\"\n", n, n);
+  out += fmt::format("  [] s={} -> 1:(s'={});\nendmodule\n\n", n, n);
+  if (shift > 0.0)
+    out += fmt::format(
+        "// The rewards are chi(s) + c*(1 - T(s)) with c = {}, so that none is negative: the "
+        "value of a state is mu + c.\n",
+        shift);
+  out += "rewards \"chi\"\n";
   for (state_id s = 0; s < n; ++s)
-    if (g.chi(s) != 0.0) out += fmt::format("  s={} : {};\n", s, g.chi(s));
+    if (reward[s] != 0.0) out += fmt::format("  s={} : {};\n", s, reward[s]);
   out += "endrewards\n\n";
   auto set = [&](auto pred) {
     std::string e;
@@ -138,7 +145,7 @@ prism_model to_prism_dtmc(const automaton& g) {
   m.tra = fmt::format("{} {}\n", m.states, m.transitions) + body;
   m.lab = labels(g);
   rewards(g, m);
-  m.language = language(g, false, rows);
+  m.language = language(g, false, rows, std::vector<double>(g.chi().begin(), g.chi().end()), 0.0);
   return m;
 }
 
@@ -156,6 +163,7 @@ prism_model to_prism_mdp(const automaton& plant, const prism_mdp_options& option
   row r;
   std::vector<std::size_t> ctrl;
   std::vector<std::vector<row>> rows(n);
+  std::vector<state_id> mass_losing;  // states with a choice whose row loses mass T(q)
   for (state_id s = 0; s < n; ++s) {
     ctrl.clear();
     bool has_unc = false;
@@ -205,6 +213,8 @@ prism_model to_prism_mdp(const automaton& plant, const prism_mdp_options& option
         if (options.conv == convention::redistribute) {
           if (enabled_mass > 0.0)
             for (auto& e : r) e.second *= total / enabled_mass;
+          else if (total > 0.0)
+            mass_losing.push_back(s);
         } else if (disabled_mass > 0.0) {
           r.emplace_back(s, disabled_mass);
         }
@@ -225,7 +235,35 @@ prism_model to_prism_mdp(const automaton& plant, const prism_mdp_options& option
   m.tra = fmt::format("{} {} {}\n", m.states, m.choices, m.transitions) + body;
   m.lab = labels(plant);
   rewards(plant, m);
-  m.language = language(plant, true, rows);
+  // PRISM refuses negative state rewards. Every choice keeps its state's mass T(q), so adding
+  // c·(1 − T(q)) adds c to every value: V = χ + c(1 − T) + Π(μ + c) = μ + c when V = μ + c.
+  const std::vector<double> totals = total_costs(plant);
+  double c = 0.0;
+  for (state_id s = 0; s < n; ++s)
+    if (plant.chi(s) < 0.0) c = std::max(c, -plant.chi(s) / (1.0 - totals[s]));
+  std::vector<double> reward(plant.chi().begin(), plant.chi().end());
+  if (c > 0.0 && !mass_losing.empty()) {
+    m.unshifted_because = fmt::format(
+        "state '{}' has a choice that leaves only events of cost 0 enabled: under redistribute "
+        "the run ends there with probability 1, not 1 - T(q), so shifting the rewards would "
+        "change the values; the rewards stay signed (PRISM refuses them; --convention selfloop "
+        "has no such choice)",
+        plant.state_name(mass_losing.front()));
+    c = 0.0;
+  }
+  if (c > 0.0) {
+    m.reward_shift = c;
+    std::string text;
+    std::size_t nonzero = 0;
+    for (state_id s = 0; s < n; ++s) {
+      reward[s] = std::max(0.0, plant.chi(s) + c * (1.0 - totals[s]));  // ≥ 0 up to rounding
+      if (reward[s] == 0.0) continue;
+      text += fmt::format("{} {}\n", s, reward[s]);
+      ++nonzero;
+    }
+    m.srew = fmt::format("{} {}\n", n + 1, nonzero) + text;
+  }
+  m.language = language(plant, true, rows, reward, c);
   return m;
 }
 

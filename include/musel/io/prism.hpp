@@ -26,6 +26,15 @@ struct prism_model {
   std::size_t states = 0;  ///< including the sink
   std::size_t choices = 0;
   std::size_t transitions = 0;
+  /// The decision process's rewards are χ(q) + c·(1 − T(q)) with this c ≥ 0, the least that
+  /// makes every one non-negative (PRISM refuses negative state rewards): every choice keeps
+  /// the row mass T(q), so the values are μ + c and the optimal policy is μ's. 0 for a chain,
+  /// and when χ is already non-negative.
+  double reward_shift = 0.0;
+  /// Why the rewards of a decision process with negative χ were not shifted (empty when they
+  /// were, or needed none): a choice that does not keep its state's mass, where the shift
+  /// would change the values.
+  std::string unshifted_because;
 };
 
 /// The Markov chain of g (its χ and event costs, for example a closed loop) with an absorbing
@@ -49,7 +58,10 @@ struct prism_mdp_options {
 
 /// The plant's decision process: at every state one choice per enabled set in the action
 /// space of synthesize()'s `optimal` rule, with the closed-loop probabilities that the
-/// convention gives, plus the sink. Rmax=? [ F "sink" ] gives the optimal μ. Choices carry the
+/// convention gives, plus the sink. Rmax=? [ F "sink" ] gives μ* + reward_shift (the rewards
+/// are shifted to be non-negative; docs/synthesis.md), unless a choice does not keep its
+/// state's mass (under redistribute, one that leaves only events of cost 0 enabled): then the
+/// rewards stay signed and `unshifted_because` says why. Choices carry the
 /// action label "e_<enabled controllable events joined by _>" ("e_" for none, "all" where the
 /// state has no controllable event). Throws model_error for invalid costs or too many choices.
 prism_model to_prism_mdp(const automaton& plant, const prism_mdp_options& options = {});
