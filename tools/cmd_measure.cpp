@@ -7,10 +7,10 @@
 
 #include "commands.hpp"
 #include "common.hpp"
-#include "progress.hpp"
 #include "musel/error.hpp"
 #include "musel/io/results_json.hpp"
 #include "musel/measure/measure.hpp"
+#include "progress.hpp"
 
 namespace musel::cli {
 

@@ -6,13 +6,13 @@
 
 #include "commands.hpp"
 #include "common.hpp"
-#include "progress.hpp"
 #include "musel/io/dot.hpp"
 #include "musel/io/model_file.hpp"
 #include "musel/io/results_json.hpp"
 #include "musel/io/supervisor_file.hpp"
 #include "musel/synth/supervisor.hpp"
 #include "musel/synth/synthesize.hpp"
+#include "progress.hpp"
 
 namespace musel::cli {
 

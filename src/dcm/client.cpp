@@ -46,13 +46,9 @@ struct tcp_link::impl {
   std::optional<asio::ssl::context> tls_context;       // with o.tls
   std::optional<asio::ssl::stream<tcp::socket&>> tls;  // over `socket`, per connection
 
-  // The one code path for plain and TLS links: `f` gets the stream to read and write.
   template <class F>
   void with_stream(F&& f) {
-    if (tls)
-      f(*tls);
-    else
-      f(socket);
+    detail::with_stream(tls, socket, std::forward<F>(f));
   }
   std::string buffer;  // bytes read past the last line
   std::string greeting;

@@ -153,13 +153,9 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
   enum class phase { first_byte, handshake, session, refused };
   phase stage = phase::first_byte;
 
-  // The one code path for plain and TLS connections: `f` gets the stream to read and write.
   template <class F>
   void with_stream(F&& f) {
-    if (tls)
-      f(*tls);
-    else
-      f(socket);
+    detail::with_stream(tls, socket, std::forward<F>(f));
   }
 
   std::uint64_t id() const { return proto ? proto->session().id() : 0; }

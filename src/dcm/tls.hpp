@@ -2,6 +2,7 @@
 // TLS contexts for the DCM's server and client (Asio's SSL over OpenSSL), built from PEM
 // files with errors that name the file and the problem, and the text of a handshake's failure.
 #include <asio/ssl.hpp>
+#include <optional>
 #include <string>
 #include <system_error>
 
@@ -9,6 +10,16 @@
 #include "musel/dcm/server.hpp"
 
 namespace musel::detail {
+
+/// The one code path for plain and TLS links and connections: `f` gets the stream to read and
+/// write, the SSL stream over `socket` when there is one, else the socket itself.
+template <class Socket, class F>
+void with_stream(std::optional<asio::ssl::stream<Socket&>>& tls, Socket& socket, F&& f) {
+  if (tls)
+    f(*tls);
+  else
+    f(socket);
+}
 
 /// The server's context: its certificate chain and key (checked to match), TLS 1.2 or later,
 /// and with a client CA, client certificates required and verified. Throws std::runtime_error
