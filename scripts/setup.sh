@@ -10,6 +10,13 @@ packages=(
   gnuplot-nox graphviz
   libenki-dev libasio-dev libssl-dev zlib1g-dev
   python3-dev pybind11-dev python3-numpy python3-scipy python3-pytest python3-networkx
+  # The DCM's live view (docs/live-view.md): cpp-httplib; Node.js (its npm) bundles the page
+  # from the npm registry; Debian's Chromium runs the browser tests.
+  libcpp-httplib-dev nodejs chromium
+  # The event-based YAML reader (libyaml).
+  libyaml-dev
+  # The distributed engine (docs/scale.md): PETSc over Open MPI.
+  petsc-dev libopenmpi-dev openmpi-bin
 )
 # Optional extras for fuzzing (clang/libFuzzer); `scripts/setup.sh --fuzz`.
 if [[ "${1:-}" == "--fuzz" ]]; then packages+=(clang libclang-rt-14-dev); fi
