@@ -79,6 +79,15 @@ target_compile_definitions(musel PRIVATE ASIO_STANDALONE ASIO_NO_DEPRECATED)
 # nlohmann_json is public: the encoders' headers return JSON values (json_fwd.hpp).
 target_link_libraries(musel PUBLIC Threads::Threads nlohmann_json::nlohmann_json
                             PRIVATE Eigen3::Eigen yaml-cpp fmt::fmt ZLIB::ZLIB OpenSSL::SSL OpenSSL::Crypto)
+# ISA-L (Debian: libisal-dev) is optional: the binary plant reader's CRC-32 with carry-less
+# multiplication, about 5 times zlib's crc32 (the same CRC; src/io/binary_plant.cpp).
+find_path(ISAL_INCLUDE_DIR isa-l/crc.h)
+find_library(ISAL_LIBRARY isal)
+if(ISAL_INCLUDE_DIR AND ISAL_LIBRARY)
+  target_include_directories(musel SYSTEM PRIVATE ${ISAL_INCLUDE_DIR})
+  target_link_libraries(musel PRIVATE ${ISAL_LIBRARY})
+  target_compile_definitions(musel PRIVATE MUSEL_WITH_ISAL=1)
+endif()
 # OpenMP is optional: with it the solvers use both cores; without, they run on one.
 if(OpenMP_CXX_FOUND)
   target_link_libraries(musel PRIVATE OpenMP::OpenMP_CXX)

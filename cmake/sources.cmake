@@ -26,6 +26,7 @@ set(MUSEL_SOURCES
   src/io/costs_csv.cpp
   src/io/plant.cpp
   src/io/write.cpp
+  src/io/binary_plant.cpp
   src/io/gen.cpp
   src/io/dot.cpp
   src/io/prism.cpp

@@ -15,6 +15,8 @@ packages=(
   libcpp-httplib-dev nodejs chromium
   # The event-based YAML reader (libyaml).
   libyaml-dev
+  # The binary plant reader's fast CRC-32 (optional: zlib's otherwise).
+  libisal-dev
   # The distributed engine (docs/scale.md): PETSc over Open MPI.
   petsc-dev libopenmpi-dev openmpi-bin
 )

@@ -71,6 +71,12 @@ if(TARGET musel_cli)
                    $<TARGET_FILE:musel_cli> ${CMAKE_CURRENT_BINARY_DIR}/progress-scratch)
   set_tests_properties(cli_progress_and_limits PROPERTIES TIMEOUT 300)
   # Read-only targets, kept modes, links, output = input, pipes and the input size limit.
+  add_test(NAME cli_binary_plant
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_binary_plant.sh
+                   $<TARGET_FILE:musel_cli> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/binary-plant-cli-scratch)
+  set_tests_properties(cli_binary_plant PROPERTIES TIMEOUT 300)
+
   add_test(NAME cli_output_files
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_output_files.sh
                    $<TARGET_FILE:musel_cli> ${PROJECT_SOURCE_DIR}
@@ -91,6 +97,8 @@ if(OpenMP_CXX_FOUND)
   target_link_libraries(test_measure PRIVATE OpenMP::OpenMP_CXX)  # the thread-count test
 endif()
 musel_add_test(test_generate test_generate.cpp)
+musel_add_test(test_binary_plant test_binary_plant.cpp)
+target_link_libraries(test_binary_plant PRIVATE ZLIB::ZLIB)
 musel_add_test(test_dcm test_dcm.cpp)
 musel_add_test(test_adapt test_adapt.cpp)
 musel_add_test(test_auth test_auth.cpp)

@@ -12,6 +12,7 @@ add_executable(musel_cli
   cmd_export.cpp
   cmd_identify.cpp
   cmd_serve.cpp
+  cmd_generate.cpp
 )
 set_target_properties(musel_cli PROPERTIES OUTPUT_NAME musel)
 target_compile_options(musel_cli PRIVATE ${MUSEL_WARNINGS})

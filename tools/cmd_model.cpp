@@ -208,7 +208,7 @@ void run_convert(const convert_args& a) {
 void register_info(CLI::App& app) {
   auto a = std::make_shared<info_args>();
   CLI::App* cmd = app.add_subcommand("info", "Describe a model: components, plant, events, costs");
-  cmd->add_option("model", a->model, "Model file (.yaml, .json, .gen)")->required();
+  cmd->add_option("model", a->model, "Model file (.yaml, .json, .gen, .mbp)")->required();
   add_costs_options(*cmd, a->costs, a->common, "CSV of event costs state,event,cost");
   add_common_options(*cmd, a->common);
   add_max_states_option(*cmd, a->common);
@@ -220,7 +220,7 @@ void register_compose(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "compose", "Synchronous composition of every automaton of every file given");
   cmd->add_option("files", a->files, "Model files")->required();
-  cmd->add_option("-o,--output", a->output, "Write the result (.yaml, .json, .gen, .dot)");
+  cmd->add_option("-o,--output", a->output, "Write the result (.yaml, .json, .gen, .dot, .mbp)");
   cmd->add_flag("--no-names", a->no_names, "Do not name product states (large products)");
   add_output_options(*cmd, a->common);
   add_common_options(*cmd, a->common);
@@ -235,7 +235,8 @@ void register_supcon(CLI::App& app) {
   cmd->add_option("plant", a->plant, "Plant model file (components are composed)")->required();
   cmd->add_option("spec", a->spec, "Specification model file (components are composed)")
       ->required();
-  cmd->add_option("-o,--output", a->output, "Write the supervisor (.yaml, .json, .gen, .dot)");
+  cmd->add_option("-o,--output", a->output,
+                  "Write the supervisor (.yaml, .json, .gen, .dot, .mbp)");
   add_output_options(*cmd, a->common);
   add_common_options(*cmd, a->common);
   add_max_states_option(*cmd, a->common);
@@ -245,10 +246,11 @@ void register_supcon(CLI::App& app) {
 void register_convert(CLI::App& app) {
   auto a = std::make_shared<convert_args>();
   CLI::App* cmd = app.add_subcommand(
-      "convert", "Convert a model between .yaml, .json, .gen and .dot (by extension)");
+      "convert", "Convert a model between .yaml, .json, .gen, .dot and .mbp (by extension)");
   cmd->add_option("input", a->input, "Model file (a multi-component model is composed)")
       ->required();
-  cmd->add_option("output", a->output, "Output file (.yaml, .yml, .json, .gen, .dot)")->required();
+  cmd->add_option("output", a->output, "Output file (.yaml, .yml, .json, .gen, .dot, .mbp)")
+      ->required();
   add_costs_options(*cmd, a->costs, a->common, "CSV of event costs to include");
   add_output_options(*cmd, a->common);
   add_common_options(*cmd, a->common);

@@ -9,6 +9,7 @@ void register_compose(CLI::App& app);
 void register_supcon(CLI::App& app);
 void register_measure(CLI::App& app);
 void register_convert(CLI::App& app);
+void register_generate(CLI::App& app);
 void register_synthesize(CLI::App& app);
 void register_compare(CLI::App& app);
 void register_export(CLI::App& app);

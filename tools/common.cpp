@@ -11,6 +11,7 @@
 #include <iostream>
 
 #include "musel/error.hpp"
+#include "musel/io/binary_plant.hpp"
 #include "musel/io/file_policy.hpp"
 #include "musel/io/format_loss.hpp"
 #include "musel/measure/measure.hpp"
@@ -121,7 +122,20 @@ automaton compose_model(const model& m, missing_costs missing, std::size_t* fill
   }
 }
 
+namespace {
+// Name the file the costs came from: "state 'p': ..." alone does not say where to look.
+void check_plant_costs(const automaton& plant, const std::filesystem::path& from) {
+  if (!plant.has_costs()) return;
+  try {
+    validate_costs(plant);
+  } catch (const model_error& e) {
+    throw model_error(fmt::format("{}: {}", from.string(), e.what()));
+  }
+}
+}  // namespace
+
 automaton load_structure(const std::filesystem::path& model_file, const common_options* options) {
+  if (is_binary_plant_path(model_file)) return read_binary_plant(model_file);
   // Its costs are not used: a costs list that leaves transitions out is no concern here.
   return compose_model(read_model(model_file), missing_costs::zero, nullptr, options);
 }
@@ -129,7 +143,13 @@ automaton load_structure(const std::filesystem::path& model_file, const common_o
 automaton load_plant(const std::filesystem::path& model_file,
                      const std::optional<std::filesystem::path>& costs_csv,
                      const common_options& options) {
-  return load_plant(read_model(model_file), costs_csv, options);
+  if (!is_binary_plant_path(model_file))
+    return load_plant(read_model(model_file), costs_csv, options);
+  // A binary plant is the plant already: read straight into it, not through a model's copy.
+  automaton plant = read_binary_plant(model_file);
+  if (costs_csv) apply_costs_file(plant, *costs_csv, options);
+  check_plant_costs(plant, costs_csv ? *costs_csv : model_file);
+  return plant;
 }
 
 automaton load_plant(model m, const std::optional<std::filesystem::path>& costs_csv,
@@ -140,15 +160,7 @@ automaton load_plant(model m, const std::optional<std::filesystem::path>& costs_
   automaton plant = compose_model(m, parse_missing_costs(options.missing_costs), &filled, &options);
   warn_filled(options, model_file.string(), filled, plant);
   if (costs_csv) apply_costs_file(plant, *costs_csv, options);
-  if (plant.has_costs()) {
-    // Name the file the costs came from: "state 'p': ..." alone does not say where to look.
-    try {
-      validate_costs(plant);
-    } catch (const model_error& e) {
-      throw model_error(
-          fmt::format("{}: {}", (costs_csv ? *costs_csv : model_file).string(), e.what()));
-    }
-  }
+  check_plant_costs(plant, costs_csv ? *costs_csv : model_file);
   return plant;
 }
 

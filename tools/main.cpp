@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   register_supcon(app);
   register_measure(app);
   register_convert(app);
+  register_generate(app);
   register_synthesize(app);
   register_compare(app);
   register_export(app);

@@ -136,6 +136,16 @@ automaton random_chain(std::size_t n, std::size_t successors, double total_cost_
   return automaton::from_parts(std::move(p));
 }
 
+automaton random_synthesis_plant(std::size_t n, std::size_t successors, double total_cost_lo,
+                                 double total_cost_hi, double controllable_fraction,
+                                 std::uint64_t seed) {
+  automaton g =
+      random_chain(n, successors, total_cost_lo, total_cost_hi, controllable_fraction, seed);
+  for (state_id s = 0; s < n; ++s) g.set_chi(s, 2.0 * g.chi(s) - 1.0);
+  g.set_name("random_synthesis_plant");
+  return g;
+}
+
 automaton random_plant(std::size_t states, std::size_t events, std::size_t controllable,
                        double density, std::uint64_t seed) {
   if (controllable > events)

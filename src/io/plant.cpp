@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "musel/compose/compose.hpp"
+#include "musel/io/binary_plant.hpp"
 #include "musel/io/gen.hpp"
 #include "musel/io/model_file.hpp"
 #include "util/files.hpp"
@@ -125,9 +126,20 @@ model read_model(const std::filesystem::path& file) {
     m.components.push_back(with_events(g, m.events));
     return m;
   }
-  throw parse_error(
-      diagnostic{file.string(), 0, 0,
-                 fmt::format("unknown model format '{}' (known: .yaml, .yml, .json, .gen)", ext)});
+  if (ext == ".mbp") {
+    // An already composed plant: one component, its costs in the automaton, no overrides.
+    automaton g = read_binary_plant(file);
+    model m;
+    m.source = file.string();
+    m.name = g.name();
+    // The reader made this table for g alone; the model owns it as its (mutable) table.
+    m.events = std::const_pointer_cast<event_table>(g.events_ptr());
+    m.components.push_back(std::move(g));
+    return m;
+  }
+  throw parse_error(diagnostic{
+      file.string(), 0, 0,
+      fmt::format("unknown model format '{}' (known: .yaml, .yml, .json, .gen, .mbp)", ext)});
 }
 
 automaton build_plant(const model& m, missing_costs missing, std::size_t* filled,

@@ -18,6 +18,7 @@
 #include <string_view>
 #include <vector>
 
+#include "musel/io/binary_plant.hpp"
 #include "musel/io/dot.hpp"
 #include "musel/io/file_policy.hpp"
 #include "musel/io/format_loss.hpp"
@@ -270,6 +271,12 @@ void remove_temporaries_on_signals() {
 }
 
 void write_file_atomically(const std::filesystem::path& name, const std::string& contents) {
+  write_file_atomically(name,
+                        [&](const byte_sink& sink) { sink(contents.data(), contents.size()); });
+}
+
+void write_file_atomically(const std::filesystem::path& name,
+                           const std::function<void(const byte_sink&)>& produce) {
   const std::filesystem::path file = link_target(name);
   auto failure = [&](std::string_view what, int err) {
     return std::runtime_error(
@@ -308,19 +315,32 @@ void write_file_atomically(const std::filesystem::path& name, const std::string&
 
   auto abandon = [&](std::string_view what, int err) {
     if (fd >= 0) ::close(fd);
+    fd = -1;
     ::unlink(temp.c_str());
     return failure(what, err);
   };
-  const char* p = contents.data();
-  std::size_t left = contents.size();
-  while (left > 0) {
-    ssize_t n = ::write(fd, p, left);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throw abandon("write failed", errno);
+  const byte_sink sink = [&](const void* data, std::size_t size) {
+    const char* p = static_cast<const char*>(data);
+    std::size_t left = size;
+    while (left > 0) {
+      ssize_t n = ::write(fd, p, left);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        throw abandon("write failed", errno);
+      }
+      p += n;
+      left -= static_cast<std::size_t>(n);
     }
-    p += n;
-    left -= static_cast<std::size_t>(n);
+  };
+  try {
+    produce(sink);
+  } catch (...) {
+    if (fd >= 0) {
+      ::close(fd);
+      fd = -1;
+      ::unlink(temp.c_str());
+    }
+    throw;
   }
   if (::fsync(fd) != 0) throw abandon("fsync failed", errno);
   const int closed = ::close(fd);
@@ -346,7 +366,8 @@ std::vector<std::string> dropped_by_format(const automaton& g, const std::filesy
   std::string ext = file.extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   std::vector<std::string> out;
-  if (ext != ".gen") return out;  // YAML and JSON keep everything; DOT draws χ and is no model
+  if (ext != ".gen")
+    return out;  // YAML, JSON and .mbp keep everything; DOT draws χ and is no model
   std::size_t chi = 0;
   for (state_id q = 0; q < g.num_states(); ++q) chi += g.chi(q) != 0.0;
   if (chi > 0)
@@ -361,6 +382,7 @@ std::vector<std::string> dropped_by_format(const automaton& g, const std::filesy
 void write_automaton(const automaton& g, const std::filesystem::path& file) {
   std::string ext = file.extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".mbp") return write_binary_plant(g, file);
   std::string text;
   if (ext == ".yaml" || ext == ".yml")
     text = to_yaml(g);
@@ -373,7 +395,7 @@ void write_automaton(const automaton& g, const std::filesystem::path& file) {
   else {
     throw model_error(
         fmt::format("cannot write '{}': unknown output format '{}' (known: .yaml, "
-                    ".yml, .json, .gen, .dot)",
+                    ".yml, .json, .gen, .dot, .mbp)",
                     file.string(), ext));
   }
   write_file_atomically(file, text);

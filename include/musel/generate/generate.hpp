@@ -23,6 +23,16 @@ automaton random_chain(std::size_t n, std::size_t successors = 10, double total_
                        double total_cost_hi = 0.99, double controllable_fraction = 0.0,
                        std::uint64_t seed = 1);
 
+/// The plant of the synthesis benchmark (bench/bench_synth.cpp, bench/README.md): random_chain
+/// with the first round(controllable_fraction · successors) events controllable and χ mapped
+/// from [0, 1] to [−1, 1] (χ' = 2χ − 1), so that disabling a transition can pay. Throws as
+/// random_chain.
+///
+///     automaton g = random_synthesis_plant(1'000'000);  // bench_synth's 10^6-state plant
+automaton random_synthesis_plant(std::size_t n, std::size_t successors = 10,
+                                 double total_cost_lo = 0.90, double total_cost_hi = 0.99,
+                                 double controllable_fraction = 0.5, std::uint64_t seed = 2024);
+
 /// A small random plant for cross-checks: states "q0", "q1", ... (q0 initial), events
 /// "c0".."c{controllable-1}" (controllable) then "u0", "u1", ... (uncontrollable), `events`
 /// in all. Each δ(q, σ) is defined with probability `density`, to a uniformly drawn target

@@ -1,6 +1,7 @@
 #pragma once
 /// Model files: musel's YAML/JSON format (docs/model-format.md), libFAUDES .gen, DOT export.
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -80,6 +81,14 @@ std::string to_json_model(const automaton& g);
 /// Writes a file atomically (temporary file in the same folder, then rename): a failed
 /// write never leaves a partial file behind. Throws std::runtime_error on I/O failure.
 void write_file_atomically(const std::filesystem::path& file, const std::string& contents);
+/// The same for contents too large to hold as one string: `produce` calls the sink with
+/// consecutive pieces of the file; an exception it throws removes the temporary file and
+/// propagates.
+///
+///     write_file_atomically(file, [&](const byte_sink& out) { out(data, size); });
+using byte_sink = std::function<void(const void* data, std::size_t size)>;
+void write_file_atomically(const std::filesystem::path& file,
+                           const std::function<void(const byte_sink&)>& produce);
 
 /// Writes g to `file`, format by extension: .yaml/.yml, .json, .gen, .dot.
 void write_automaton(const automaton& g, const std::filesystem::path& file);
