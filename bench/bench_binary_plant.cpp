@@ -6,11 +6,15 @@
 // written once per n to $MUSEL_BENCH_DIR (default /tmp) and removed at exit; the page cache
 // holds it, so these are reads from memory, not from the disk.
 #include <benchmark/benchmark.h>
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "musel/generate/generate.hpp"
 #include "musel/io/binary_plant.hpp"
@@ -62,6 +66,26 @@ void BM_read(benchmark::State& state) {
   state.counters["MB"] = static_cast<double>(fs::file_size(f)) / 1e6;
 }
 
+// What the copy alone costs: mapping the file (populated) and copying every byte into fresh
+// arrays (huge pages advised, as the reader does), no checks. BM_read minus this is the CRCs
+// and the checks.
+void BM_map_and_copy(benchmark::State& state) {
+  const fs::path& f = plant_file(static_cast<std::size_t>(state.range(0)));
+  const std::size_t size = fs::file_size(f);
+  for (auto _ : state) {
+    const int fd = ::open(f.c_str(), O_RDONLY);
+    void* p = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+    std::vector<unsigned char> copy;
+    copy.reserve(size);
+    ::madvise(copy.data(), size, MADV_HUGEPAGE);
+    copy.insert(copy.end(), static_cast<const unsigned char*>(p),
+                static_cast<const unsigned char*>(p) + size);
+    benchmark::DoNotOptimize(copy.data());
+    ::munmap(p, size);
+    ::close(fd);
+  }
+}
+
 void BM_read_rows(benchmark::State& state) {
   const auto n = static_cast<std::size_t>(state.range(0));
   const fs::path& f = plant_file(n);
@@ -88,6 +112,12 @@ BENCHMARK(BM_write)
     ->Iterations(2)
     ->UseRealTime();
 BENCHMARK(BM_read)
+    ->Arg(1'000'000)
+    ->Arg(10'000'000)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(5)
+    ->UseRealTime();
+BENCHMARK(BM_map_and_copy)
     ->Arg(1'000'000)
     ->Arg(10'000'000)
     ->Unit(benchmark::kMillisecond)

@@ -57,6 +57,12 @@ const std::filesystem::path& scratch_file() {
   return p;
 }
 
+// Bitwise, so that NaN payloads and -0.0 count; empty arrays may have null data.
+bool same_bits(std::span<const double> a, std::span<const double> b) {
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size_bytes()) == 0);
+}
+
 void one(std::span<const std::uint8_t> bytes) {
   musel::automaton g;
   try {
@@ -76,8 +82,7 @@ void one(std::span<const std::uint8_t> bytes) {
       back.initial() != g.initial() || back.state_names() != g.state_names() ||
       back.alphabet() != g.alphabet() || back.events().names() != g.events().names() ||
       !std::equal(back.transitions().begin(), back.transitions().end(), g.transitions().begin()) ||
-      std::memcmp(back.chi().data(), g.chi().data(), g.chi().size_bytes()) != 0 ||
-      std::memcmp(back.costs().data(), g.costs().data(), g.costs().size_bytes()) != 0)
+      !same_bits(back.chi(), g.chi()) || !same_bits(back.costs(), g.costs()))
     finding("write_binary_plant then read_binary_plant changed the plant");
 }
 

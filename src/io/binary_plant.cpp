@@ -495,7 +495,7 @@ struct mapping {
 
 // Opens and maps `file`, with the errors of the other readers for a missing file, a folder or a
 // device; a pipe cannot be mapped.
-std::unique_ptr<mapping> map_file(const std::filesystem::path& file, bool sequential) {
+std::unique_ptr<mapping> map_file(const std::filesystem::path& file, bool whole) {
   const std::string source = file.string();
   auto fail_open = [&](const std::string& message) -> void {
     throw parse_error(diagnostic{source, 0, 0, message});
@@ -519,7 +519,7 @@ std::unique_ptr<mapping> map_file(const std::filesystem::path& file, bool sequen
   if (m->size == 0) return m;
   // A whole read touches every page: populated at once, not one fault per 4 KiB.
   m->base =
-      ::mmap(nullptr, m->size, PROT_READ, MAP_PRIVATE | (sequential ? MAP_POPULATE : 0), fd, 0);
+      ::mmap(nullptr, m->size, PROT_READ, MAP_PRIVATE | (whole ? MAP_POPULATE : 0), fd, 0);
   if (m->base == MAP_FAILED) {
     m->size = 0;
     fail_open(fmt::format("cannot map the binary plant: {}", std::strerror(errno)));
