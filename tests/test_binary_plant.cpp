@@ -317,7 +317,9 @@ TEST(BinaryPlant, AFlippedByteNamesItsSection) {
     b[at] ^= 0x01;
     const std::string e = error_of(b);
     EXPECT_NE(e.find("binary plant: header: "), std::string::npos) << "byte " << at << ": " << e;
-    if (at >= 16 && at < 508) EXPECT_NE(e.find("CRC-32 mismatch"), std::string::npos) << at;
+    if (at >= 16 && at < 508) {
+      EXPECT_NE(e.find("CRC-32 mismatch"), std::string::npos) << at;
+    }
   }
   // Padding between sections is zero.
   auto b = whole;

@@ -1,0 +1,1 @@
+measure tests/cli/data/bad-crc.mbp

@@ -1,0 +1,1 @@
+info tests/cli/data/version-2.mbp --json

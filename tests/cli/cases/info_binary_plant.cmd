@@ -1,0 +1,1 @@
+info tests/cli/data/chain-6.mbp

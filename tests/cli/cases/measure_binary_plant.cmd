@@ -1,0 +1,1 @@
+measure tests/cli/data/chain-6.mbp
