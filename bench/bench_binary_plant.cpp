@@ -110,24 +110,33 @@ BENCHMARK(BM_write)
     ->Arg(10'000'000)
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2)
-    ->UseRealTime();
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 BENCHMARK(BM_read)
     ->Arg(1'000'000)
     ->Arg(10'000'000)
     ->Unit(benchmark::kMillisecond)
-    ->Iterations(5)
-    ->UseRealTime();
+    ->Iterations(3)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 BENCHMARK(BM_map_and_copy)
     ->Arg(1'000'000)
     ->Arg(10'000'000)
     ->Unit(benchmark::kMillisecond)
-    ->Iterations(5)
-    ->UseRealTime();
+    ->Iterations(3)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 BENCHMARK(BM_read_rows)
     ->Arg(1'000'000)
     ->Arg(10'000'000)
     ->Unit(benchmark::kMillisecond)
-    ->Iterations(5)
-    ->UseRealTime();
-BENCHMARK(BM_info)->Arg(10'000'000)->Unit(benchmark::kMicrosecond)->Iterations(20)->UseRealTime();
+    ->Iterations(3)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
+BENCHMARK(BM_info)
+    ->Arg(10'000'000)
+    ->Unit(benchmark::kMicrosecond)
+    ->Iterations(20)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 BENCHMARK_MAIN();
