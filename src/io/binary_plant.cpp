@@ -518,8 +518,7 @@ std::unique_ptr<mapping> map_file(const std::filesystem::path& file, bool whole)
   m->size = static_cast<std::uint64_t>(st.st_size);
   if (m->size == 0) return m;
   // A whole read touches every page: populated at once, not one fault per 4 KiB.
-  m->base =
-      ::mmap(nullptr, m->size, PROT_READ, MAP_PRIVATE | (whole ? MAP_POPULATE : 0), fd, 0);
+  m->base = ::mmap(nullptr, m->size, PROT_READ, MAP_PRIVATE | (whole ? MAP_POPULATE : 0), fd, 0);
   if (m->base == MAP_FAILED) {
     m->size = 0;
     fail_open(fmt::format("cannot map the binary plant: {}", std::strerror(errno)));
