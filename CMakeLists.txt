@@ -51,6 +51,9 @@ endif()
 include(GNUInstallDirs)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
+# libyaml (Debian: libyaml-dev), the event parser of the model reader (src/io/model_libyaml.cpp).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBYAML REQUIRED IMPORTED_TARGET yaml-0.1)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
@@ -78,7 +81,8 @@ target_include_directories(musel SYSTEM PRIVATE ${ASIO_INCLUDE_DIR})
 target_compile_definitions(musel PRIVATE ASIO_STANDALONE ASIO_NO_DEPRECATED)
 # nlohmann_json is public: the encoders' headers return JSON values (json_fwd.hpp).
 target_link_libraries(musel PUBLIC Threads::Threads nlohmann_json::nlohmann_json
-                            PRIVATE Eigen3::Eigen yaml-cpp fmt::fmt ZLIB::ZLIB OpenSSL::SSL OpenSSL::Crypto)
+                            PRIVATE Eigen3::Eigen yaml-cpp PkgConfig::LIBYAML fmt::fmt ZLIB::ZLIB
+                                    OpenSSL::SSL OpenSSL::Crypto)
 # OpenMP is optional: with it the solvers use both cores; without, they run on one.
 if(OpenMP_CXX_FOUND)
   target_link_libraries(musel PRIVATE OpenMP::OpenMP_CXX)

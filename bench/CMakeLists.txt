@@ -24,3 +24,7 @@ if(TARGET musel_robot)
   target_include_directories(bench_testbed PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(bench_testbed PRIVATE musel::robot OpenSSL::SSL OpenSSL::Crypto)
 endif()
+# The model readers and writers (issue 15, item 2), against the yaml-cpp reader they replaced.
+musel_add_bench(bench_io bench_io.cpp ${PROJECT_SOURCE_DIR}/tests/support/model_yaml_cpp.cpp)
+target_include_directories(bench_io PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(bench_io PRIVATE yaml-cpp)

@@ -23,6 +23,8 @@ set(MUSEL_SOURCES
   src/identify/online.cpp
   src/learn/qlearning.cpp
   src/io/model_yaml.cpp
+  src/io/model_json.cpp
+  src/io/model_libyaml.cpp
   src/io/costs_csv.cpp
   src/io/plant.cpp
   src/io/write.cpp

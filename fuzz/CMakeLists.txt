@@ -23,6 +23,7 @@ endfunction()
 
 musel_add_fuzzer(fuzz_gen fuzz_gen.cpp)
 musel_add_fuzzer(fuzz_yaml fuzz_yaml.cpp)
+musel_add_fuzzer(fuzz_json fuzz_json.cpp)
 musel_add_fuzzer(fuzz_csv fuzz_csv.cpp)
 musel_add_fuzzer(fuzz_auth fuzz_auth.cpp)
 if(TARGET musel_robot)

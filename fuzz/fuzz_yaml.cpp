@@ -1,5 +1,5 @@
-// libFuzzer target for the musel model reader: parse, build the plant, and check that the
-// writers' output reads back to the same automaton.
+// libFuzzer target for the musel model reader's YAML path (libyaml events): parse, build the
+// plant, and check that the writers' output reads back to the same automaton (YAML and JSON).
 #include <cstdint>
 #include <cstdlib>
 #include <string>
@@ -85,7 +85,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (!same(g, back)) std::abort();
   if (names_are_utf8(g)) {
     const musel::automaton json =
-        musel::build_plant(musel::parse_model_yaml(musel::to_json_model(g), "back.json"));
+        musel::build_plant(musel::parse_model_json(musel::to_json_model(g), "back.json"));
     if (!same(g, json)) std::abort();
   }
   return 0;

@@ -57,13 +57,12 @@ void run_export(const export_args& a) {
       o.single = a.single;
       o.allow_deadlock = a.allow_deadlock;
       o.max_choices = a.max_choices;
-      pm = to_prism_mdp(plant, o);
+      pm = write_prism_mdp(plant, o, prefix, a.split_rewards, &written);
       property = "Rmax=? [ F \"sink\" ]";
     } else {
-      pm = to_prism_dtmc(chain);
+      pm = write_prism_dtmc(chain, prefix, a.split_rewards, &written);
       property = "R=? [ F \"sink\" ]";
     }
-    written = write_prism(pm, prefix, a.split_rewards);
   } else {
     if (a.format == "dot" && cl) {
       write_file_atomically(a.output, closed_loop_dot(plant, *cl));

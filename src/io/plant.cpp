@@ -25,10 +25,6 @@ std::string lower_extension(const std::filesystem::path& file) {
   return ext;
 }
 
-std::string read_text(const std::filesystem::path& file) {
-  return detail::read_file(file, "the model file");
-}
-
 // The same automaton over a given event table (one with the same events by id).
 automaton with_events(const automaton& g, event_table_ptr events) {
   automaton::parts p;
@@ -113,9 +109,8 @@ void apply_chi_overrides(automaton& plant, const std::vector<const automaton*>& 
 
 model read_model(const std::filesystem::path& file) {
   const std::string ext = lower_extension(file);
-  if (ext == ".yaml" || ext == ".yml" || ext == ".json") {
-    return parse_model_yaml(read_text(file), file.string());
-  }
+  if (ext == ".yaml" || ext == ".yml") return read_model_text(file, model_syntax::yaml);
+  if (ext == ".json") return read_model_text(file, model_syntax::json);
   if (ext == ".gen") {
     automaton g = read_gen(file.string());
     model m;

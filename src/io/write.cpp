@@ -12,6 +12,9 @@
 #include <charconv>
 #include <cstring>
 #include <filesystem>
+#include <functional>
+#include <ostream>
+#include <sstream>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -37,41 +40,74 @@ bool plain_safe(std::string_view s) {
     const auto u = static_cast<unsigned char>(c);
     if (!(std::isalnum(u) || c == '_' || c == '-' || c == '.')) return false;
   }
+  if (s.size() > 5) return true;
   // Words that YAML readers (1.1 or 1.2) take for null or booleans.
   static constexpr std::string_view reserved[] = {"null", "true", "false", "yes", "no",
                                                   "on",   "off",  "y",     "n"};
-  std::string lower;
-  for (char c : s) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  char lower[5];
+  for (std::size_t i = 0; i < s.size(); ++i)
+    lower[i] = static_cast<char>(std::tolower(static_cast<unsigned char>(s[i])));
   for (auto r : reserved)
-    if (lower == r) return false;
+    if (std::string_view(lower, s.size()) == r) return false;
   return true;
 }
 
+// Text built in a buffer and handed to the stream in pieces of at least 1 MiB.
+class text_out {
+ public:
+  explicit text_out(std::ostream& os) : os_(os) {}
+  ~text_out() = default;
+  fmt::memory_buffer& buf() { return buf_; }
+  void put(std::string_view s) { buf_.append(s.data(), s.data() + s.size()); }
+  void put(char c) { buf_.push_back(c); }
+  template <class... A>
+  void format(fmt::format_string<A...> f, A&&... args) {
+    fmt::format_to(std::back_inserter(buf_), f, std::forward<A>(args)...);
+  }
+  void maybe_flush() {
+    if (buf_.size() >= (std::size_t{1} << 20)) flush();
+  }
+  void flush() {
+    os_.write(buf_.data(), static_cast<std::streamsize>(buf_.size()));
+    buf_.clear();
+    if (!os_) throw std::runtime_error("writing the model failed");
+  }
+
+ private:
+  std::ostream& os_;
+  fmt::memory_buffer buf_;
+};
+
 // A name as a YAML scalar: plain when that is unambiguous, else double-quoted. Composed names
 // (`idle|empty`) are always quoted.
-std::string yaml_name(std::string_view s) {
-  if (plain_safe(s)) return std::string(s);
-  std::string out = "\"";
+void yaml_name(text_out& out, std::string_view s) {
+  if (plain_safe(s)) return out.put(s);
+  out.put('"');
   for (char c : s) {
     const auto u = static_cast<unsigned char>(c);
     if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
+      out.put('\\');
+      out.put(c);
     } else if (c == '\n') {
-      out += "\\n";
+      out.put("\\n");
     } else if (c == '\t') {
-      out += "\\t";
+      out.put("\\t");
     } else if (u < 0x20 || u == 0x7f) {
-      out += fmt::format("\\x{:02x}", u);
+      out.format("\\x{:02x}", u);
     } else {
-      out += c;
+      out.put(c);
     }
   }
-  return out + "\"";
+  out.put('"');
 }
 
-std::string number(double v) {
-  return fmt::format("{}", v);
+// A state's name without a string for unnamed automata (their names are the indices).
+template <class F>
+void with_state_name(const automaton& g, state_id s, F&& f) {
+  if (g.has_state_names()) return f(std::string_view(g.state_names_view()[s]));
+  char digits[16];
+  const auto r = std::to_chars(digits, digits + sizeof digits, s);
+  f(std::string_view(digits, static_cast<std::size_t>(r.ptr - digits)));
 }
 
 void check_writable(const automaton& g) {
@@ -97,92 +133,202 @@ bool default_marked(const automaton& g, state_id s) {
   return g.marked(s) == (g.chi(s) != 0.0);
 }
 
-}  // namespace
-
-std::string to_yaml(const automaton& g) {
-  check_writable(g);
-  const event_table& ev = g.events();
-  std::string out = "musel: 1\n";
-  if (!g.name().empty()) out += fmt::format("name: {}\n", yaml_name(g.name()));
-  out += ev.size() == 0 ? "events: []\n" : "events:\n";
-  for (event_id e = 0; e < ev.size(); ++e) {
-    out += fmt::format("  - {{name: {}{}}}\n", yaml_name(ev.name(e)),
-                       ev.controllable(e) ? ", controllable: true" : "");
-  }
-  out += "automata:\n";
-  out += g.name().empty() ? "  - states:"
-                          : fmt::format("  - name: {}\n    states:", yaml_name(g.name()));
-  if (g.num_states() == 0) out += " []";
-  out += '\n';
-  for (state_id s = 0; s < g.num_states(); ++s) {
-    out += fmt::format("      - {{name: {}", yaml_name(g.state_name(s)));
-    if (g.chi(s) != 0.0) out += fmt::format(", chi: {}", number(g.chi(s)));
-    if (!default_marked(g, s)) out += fmt::format(", marked: {}", g.marked(s) ? "true" : "false");
-    out += "}\n";
-  }
-  if (g.initial() != no_state)
-    out += fmt::format("    initial: {}\n", yaml_name(g.state_name(g.initial())));
-  if (auto extra = blocking_events(g); !extra.empty()) {
-    out += "    alphabet: [";
-    for (std::size_t i = 0; i < extra.size(); ++i)
-      out += (i ? ", " : "") + yaml_name(ev.name(extra[i]));
-    out += "]\n";
-  }
-  if (g.num_transitions() > 0) {
-    out += "    transitions:\n";
-    for (state_id s = 0; s < g.num_states(); ++s) {
-      const std::string from = yaml_name(g.state_name(s));
-      for (const transition& t : g.out(s)) {
-        out += fmt::format("      - [{}, {}, {}", from, yaml_name(ev.name(t.event)),
-                           yaml_name(g.state_name(t.target)));
-        if (g.has_costs())
-          out += ", " + number(g.costs()[static_cast<std::size_t>(&t - g.transitions().data())]);
-        out += "]\n";
-      }
+// JSON as nlohmann::ordered_json::dump(2, ' ', false, replace) writes it, byte for byte, without
+// building the document: the same string escapes (nlohmann's own for any name that needs one)
+// and the same shortest round-trip numbers (nlohmann's to_chars).
+void json_string(text_out& out, std::string_view s) {
+  bool plain = true;
+  for (char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u < 0x20 || u >= 0x7f || c == '"' || c == '\\') {
+      plain = false;
+      break;
     }
   }
-  return out;
+  if (plain) {
+    out.put('"');
+    out.put(s);
+    out.put('"');
+    return;
+  }
+  out.put(nlohmann::json(std::string(s)).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+}
+
+void json_number(text_out& out, double v) {
+  char digits[64];
+  char* end = nlohmann::detail::to_chars(digits, digits + sizeof digits, v);
+  out.put(std::string_view(digits, static_cast<std::size_t>(end - digits)));
+}
+
+}  // namespace
+
+void write_yaml(std::ostream& os, const automaton& g) {
+  check_writable(g);
+  text_out out(os);
+  const event_table& ev = g.events();
+  out.put("musel: 1\n");
+  if (!g.name().empty()) {
+    out.put("name: ");
+    yaml_name(out, g.name());
+    out.put('\n');
+  }
+  out.put(ev.size() == 0 ? "events: []\n" : "events:\n");
+  for (event_id e = 0; e < ev.size(); ++e) {
+    out.put("  - {name: ");
+    yaml_name(out, ev.name(e));
+    out.put(ev.controllable(e) ? ", controllable: true}\n" : "}\n");
+  }
+  out.put("automata:\n");
+  if (g.name().empty()) {
+    out.put("  - states:");
+  } else {
+    out.put("  - name: ");
+    yaml_name(out, g.name());
+    out.put("\n    states:");
+  }
+  if (g.num_states() == 0) out.put(" []");
+  out.put('\n');
+  for (state_id s = 0; s < g.num_states(); ++s) {
+    out.put("      - {name: ");
+    with_state_name(g, s, [&](std::string_view n) { yaml_name(out, n); });
+    if (g.chi(s) != 0.0) out.format(", chi: {}", g.chi(s));
+    if (!default_marked(g, s)) out.put(g.marked(s) ? ", marked: true" : ", marked: false");
+    out.put("}\n");
+    out.maybe_flush();
+  }
+  if (g.initial() != no_state) {
+    out.put("    initial: ");
+    with_state_name(g, g.initial(), [&](std::string_view n) { yaml_name(out, n); });
+    out.put('\n');
+  }
+  if (auto extra = blocking_events(g); !extra.empty()) {
+    out.put("    alphabet: [");
+    for (std::size_t i = 0; i < extra.size(); ++i) {
+      if (i) out.put(", ");
+      yaml_name(out, ev.name(extra[i]));
+    }
+    out.put("]\n");
+  }
+  if (g.num_transitions() > 0) {
+    out.put("    transitions:\n");
+    const auto costs = g.costs();
+    for (state_id s = 0; s < g.num_states(); ++s) {
+      const std::uint64_t first = g.offsets()[s];
+      const auto row = g.out(s);
+      for (std::size_t k = 0; k < row.size(); ++k) {
+        const transition& t = row[k];
+        out.put("      - [");
+        with_state_name(g, s, [&](std::string_view n) { yaml_name(out, n); });
+        out.put(", ");
+        yaml_name(out, ev.name(t.event));
+        out.put(", ");
+        with_state_name(g, t.target, [&](std::string_view n) { yaml_name(out, n); });
+        if (g.has_costs()) out.format(", {}", costs[first + k]);
+        out.put("]\n");
+      }
+      out.maybe_flush();
+    }
+  }
+  out.flush();
+}
+
+void write_json_model(std::ostream& os, const automaton& g) {
+  check_writable(g);
+  text_out out(os);
+  const event_table& ev = g.events();
+  auto name = [&](std::string_view n) { json_string(out, n); };
+  out.put("{\n  \"musel\": 1,");
+  if (!g.name().empty()) {
+    out.put("\n  \"name\": ");
+    name(g.name());
+    out.put(',');
+  }
+  out.put("\n  \"events\": [");
+  for (event_id e = 0; e < ev.size(); ++e) {
+    out.put(e ? ",\n    {\n      \"name\": " : "\n    {\n      \"name\": ");
+    name(ev.name(e));
+    if (ev.controllable(e)) out.put(",\n      \"controllable\": true");
+    out.put("\n    }");
+  }
+  out.put(ev.size() ? "\n  ],\n  \"automata\": [\n    {" : "],\n  \"automata\": [\n    {");
+  bool first_key = true;
+  auto key = [&](std::string_view k) {
+    out.put(first_key ? "\n      \"" : ",\n      \"");
+    first_key = false;
+    out.put(k);
+    out.put("\": ");
+  };
+  if (!g.name().empty()) {
+    key("name");
+    name(g.name());
+  }
+  if (g.initial() != no_state) {
+    key("initial");
+    with_state_name(g, g.initial(), name);
+  }
+  key("states");
+  if (g.num_states() == 0) out.put("[]");
+  else out.put('[');
+  for (state_id s = 0; s < g.num_states(); ++s) {
+    out.put(s ? ",\n        {\n          \"name\": " : "\n        {\n          \"name\": ");
+    with_state_name(g, s, name);
+    if (g.chi(s) != 0.0) {
+      out.put(",\n          \"chi\": ");
+      json_number(out, g.chi(s));
+    }
+    if (!default_marked(g, s)) out.put(g.marked(s) ? ",\n          \"marked\": true" : ",\n          \"marked\": false");
+    out.put("\n        }");
+    out.maybe_flush();
+  }
+  if (g.num_states() > 0) out.put("\n      ]");
+  if (auto extra = blocking_events(g); !extra.empty()) {
+    key("alphabet");
+    out.put('[');
+    for (std::size_t i = 0; i < extra.size(); ++i) {
+      out.put(i ? ",\n        " : "\n        ");
+      name(ev.name(extra[i]));
+    }
+    out.put("\n      ]");
+  }
+  key("transitions");
+  if (g.num_transitions() == 0) out.put("[]");
+  else out.put('[');
+  const auto costs = g.costs();
+  bool first = true;
+  for (state_id s = 0; s < g.num_states(); ++s) {
+    const std::uint64_t base = g.offsets()[s];
+    const auto row = g.out(s);
+    for (std::size_t k = 0; k < row.size(); ++k) {
+      out.put(first ? "\n        [\n          " : ",\n        [\n          ");
+      first = false;
+      with_state_name(g, s, name);
+      out.put(",\n          ");
+      name(ev.name(row[k].event));
+      out.put(",\n          ");
+      with_state_name(g, row[k].target, name);
+      if (g.has_costs()) {
+        out.put(",\n          ");
+        json_number(out, costs[base + k]);
+      }
+      out.put("\n        ]");
+    }
+    out.maybe_flush();
+  }
+  if (g.num_transitions() > 0) out.put("\n      ]");
+  out.put("\n    }\n  ]\n}\n");
+  out.flush();
+}
+
+std::string to_yaml(const automaton& g) {
+  std::ostringstream os;
+  write_yaml(os, g);
+  return std::move(os).str();
 }
 
 std::string to_json_model(const automaton& g) {
-  check_writable(g);
-  using json = nlohmann::ordered_json;
-  const event_table& ev = g.events();
-  json doc;
-  doc["musel"] = 1;
-  if (!g.name().empty()) doc["name"] = g.name();
-  doc["events"] = json::array();
-  for (event_id e = 0; e < ev.size(); ++e) {
-    json item = {{"name", ev.name(e)}};
-    if (ev.controllable(e)) item["controllable"] = true;
-    doc["events"].push_back(std::move(item));
-  }
-  json a = json::object();
-  if (!g.name().empty()) a["name"] = g.name();
-  if (g.initial() != no_state) a["initial"] = g.state_name(g.initial());
-  a["states"] = json::array();
-  for (state_id s = 0; s < g.num_states(); ++s) {
-    json st = {{"name", g.state_name(s)}};
-    if (g.chi(s) != 0.0) st["chi"] = g.chi(s);
-    if (!default_marked(g, s)) st["marked"] = g.marked(s);
-    a["states"].push_back(std::move(st));
-  }
-  if (auto extra = blocking_events(g); !extra.empty()) {
-    a["alphabet"] = json::array();
-    for (event_id e : extra) a["alphabet"].push_back(ev.name(e));
-  }
-  a["transitions"] = json::array();
-  for (state_id s = 0; s < g.num_states(); ++s) {
-    for (const transition& t : g.out(s)) {
-      json tr = {g.state_name(s), ev.name(t.event), g.state_name(t.target)};
-      if (g.has_costs())
-        tr.push_back(g.costs()[static_cast<std::size_t>(&t - g.transitions().data())]);
-      a["transitions"].push_back(std::move(tr));
-    }
-  }
-  doc["automata"] = json::array({std::move(a)});
-  // Names that are not valid UTF-8 cannot be JSON strings; their bad bytes become U+FFFD.
-  return doc.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
+  std::ostringstream os;
+  write_json_model(os, g);
+  return std::move(os).str();
 }
 
 namespace {
@@ -269,7 +415,70 @@ void remove_temporaries_on_signals() {
   ::sigaction(SIGTERM, &sa, nullptr);
 }
 
+namespace {
+// An output stream onto a file descriptor, in 1 MiB pieces; a failed write is kept (errno)
+// and makes the stream bad.
+class fd_buffer : public std::streambuf {
+ public:
+  explicit fd_buffer(int fd) : fd_(fd), buffer_(std::size_t{1} << 20) {
+    setp(buffer_.data(), buffer_.data() + buffer_.size());
+  }
+  int error() const { return error_; }
+  bool drain() {
+    const char* p = pbase();
+    std::size_t left = static_cast<std::size_t>(pptr() - pbase());
+    while (left > 0 && error_ == 0) {
+      const ssize_t n = ::write(fd_, p, left);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        error_ = errno;
+        break;
+      }
+      p += n;
+      left -= static_cast<std::size_t>(n);
+    }
+    setp(buffer_.data(), buffer_.data() + buffer_.size());
+    return error_ == 0;
+  }
+
+ protected:
+  int_type overflow(int_type c) override {
+    if (!drain()) return traits_type::eof();
+    if (!traits_type::eq_int_type(c, traits_type::eof())) {
+      *pptr() = traits_type::to_char_type(c);
+      pbump(1);
+    }
+    return traits_type::not_eof(c);
+  }
+  std::streamsize xsputn(const char* s, std::streamsize n) override {
+    std::streamsize done = 0;
+    while (done < n) {
+      if (pptr() == epptr() && !drain()) return done;
+      const std::streamsize room = epptr() - pptr();
+      const std::streamsize k = std::min(room, n - done);
+      std::memcpy(pptr(), s + done, static_cast<std::size_t>(k));
+      pbump(static_cast<int>(k));
+      done += k;
+    }
+    return done;
+  }
+  int sync() override { return drain() ? 0 : -1; }
+
+ private:
+  int fd_;
+  std::vector<char> buffer_;
+  int error_ = 0;
+};
+}  // namespace
+
 void write_file_atomically(const std::filesystem::path& name, const std::string& contents) {
+  write_file_atomically(name, [&](std::ostream& out) {
+    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
+  });
+}
+
+void write_file_atomically(const std::filesystem::path& name,
+                           const std::function<void(std::ostream&)>& write) {
   const std::filesystem::path file = link_target(name);
   auto failure = [&](std::string_view what, int err) {
     return std::runtime_error(
@@ -311,16 +520,18 @@ void write_file_atomically(const std::filesystem::path& name, const std::string&
     ::unlink(temp.c_str());
     return failure(what, err);
   };
-  const char* p = contents.data();
-  std::size_t left = contents.size();
-  while (left > 0) {
-    ssize_t n = ::write(fd, p, left);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throw abandon("write failed", errno);
+  {
+    fd_buffer buffer(fd);
+    std::ostream out(&buffer);
+    try {
+      write(out);
+    } catch (...) {
+      ::close(fd);
+      ::unlink(temp.c_str());
+      throw;
     }
-    p += n;
-    left -= static_cast<std::size_t>(n);
+    if (!buffer.drain() || buffer.error() != 0 || !out)
+      throw abandon("write failed", buffer.error() ? buffer.error() : EIO);
   }
   if (::fsync(fd) != 0) throw abandon("fsync failed", errno);
   const int closed = ::close(fd);
@@ -363,10 +574,10 @@ void write_automaton(const automaton& g, const std::filesystem::path& file) {
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   std::string text;
   if (ext == ".yaml" || ext == ".yml")
-    text = to_yaml(g);
-  else if (ext == ".json")
-    text = to_json_model(g);
-  else if (ext == ".gen")
+    return write_file_atomically(file, [&](std::ostream& out) { write_yaml(out, g); });
+  if (ext == ".json")
+    return write_file_atomically(file, [&](std::ostream& out) { write_json_model(out, g); });
+  if (ext == ".gen")
     text = to_gen(g);
   else if (ext == ".dot")
     text = to_dot(g);

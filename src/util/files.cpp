@@ -33,15 +33,11 @@ std::uint64_t max_input_size() {
   return input_limit;
 }
 
-std::string read_file(const std::filesystem::path& file, const std::string& what) {
+int open_input(const std::filesystem::path& file, const std::string& what) {
   auto fail = [&](const std::string& message) {
     throw parse_error(diagnostic{file.string(), 0, 0, message});
   };
   const std::uint64_t limit = input_limit;
-  auto too_big = [&] {
-    fail(fmt::format("{} is larger than the input limit of {} (--max-input-size)", what,
-                     bytes_text(limit)));
-  };
   // What the name leads to (links followed): a folder, a device or a socket is refused before
   // it is opened (a link to /dev/zero would otherwise fill memory, a FIFO nobody writes would
   // hang the open), a regular file over the limit before it is read.
@@ -56,12 +52,33 @@ std::string read_file(const std::filesystem::path& file, const std::string& what
                                               : "not a regular file";
     fail(fmt::format("is {}, not {} (musel reads regular files and pipes)", kind, what));
   }
-  if (S_ISREG(st.st_mode) && static_cast<std::uint64_t>(st.st_size) > limit) too_big();
+  if (S_ISREG(st.st_mode) && static_cast<std::uint64_t>(st.st_size) > limit)
+    throw_too_big(file, what, limit);
   errno = 0;
   const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) fail("cannot open " + what + (errno ? std::string(": ") + std::strerror(errno) : ""));
+  return fd;
+}
+
+void throw_too_big(const std::filesystem::path& file, const std::string& what,
+                   std::uint64_t limit) {
+  throw parse_error(diagnostic{
+      file.string(), 0, 0,
+      fmt::format("{} is larger than the input limit of {} (--max-input-size)", what,
+                  bytes_text(limit))});
+}
+
+std::string read_file(const std::filesystem::path& file, const std::string& what) {
+  auto fail = [&](const std::string& message) {
+    throw parse_error(diagnostic{file.string(), 0, 0, message});
+  };
+  const std::uint64_t limit = input_limit;
+  auto too_big = [&] { throw_too_big(file, what, limit); };
+  const int fd = open_input(file, what);
+  struct stat st {};
+  const bool regular = ::fstat(fd, &st) == 0 && S_ISREG(st.st_mode);
   std::string text;
-  if (S_ISREG(st.st_mode)) text.reserve(static_cast<std::size_t>(st.st_size));
+  if (regular) text.reserve(static_cast<std::size_t>(st.st_size));
   char buffer[1 << 16];
   for (;;) {
     const ssize_t n = ::read(fd, buffer, sizeof buffer);

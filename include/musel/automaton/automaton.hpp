@@ -82,6 +82,8 @@ class automaton {
   std::optional<state_id> find_state(std::string_view name) const;
   /// All state names (index text for unnamed automata).
   std::vector<std::string> state_names() const;
+  /// The stored names, without copies: empty for an unnamed automaton.
+  std::span<const std::string> state_names_view() const noexcept { return names_; }
   /// Replaces all state names (size num_states(), or empty to drop them).
   void set_state_names(std::vector<std::string> names);
 

@@ -1,8 +1,11 @@
 #pragma once
 /// Model files: musel's YAML/JSON format (docs/model-format.md), libFAUDES .gen, DOT export.
 #include <filesystem>
+#include <functional>
+#include <iosfwd>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
@@ -39,8 +42,14 @@ struct model {
 /// Reads a model, choosing the format by extension: .yaml/.yml/.json (musel), .gen
 /// (libFAUDES). Throws parse_error with file:line:column diagnostics.
 model read_model(const std::filesystem::path& file);
-/// Parses musel YAML/JSON text; `source` names it in diagnostics.
+/// Parses musel YAML text (libyaml's event parser, no tree); `source` names it in diagnostics.
 model parse_model_yaml(const std::string& text, const std::string& source);
+/// Parses musel JSON text (a streaming lexer, no tree); `source` names it in diagnostics.
+model parse_model_json(std::string_view text, const std::string& source);
+/// Reads a musel model file in chunks (its text is never held whole), as YAML or as JSON;
+/// read_model chooses by extension.
+enum class model_syntax { yaml, json };
+model read_model_text(const std::filesystem::path& file, model_syntax syntax);
 
 /// What apply_costs does with a transition that no entry gives a cost (docs/model-format.md,
 /// "Event costs"): `error` (the default) refuses the table, naming the first such transition and
@@ -73,13 +82,22 @@ std::size_t apply_costs(automaton& g, const std::vector<cost_entry>& costs,
 /// readable by read_costs_csv. Throws model_error when g has no costs.
 std::string to_costs_csv(const automaton& g);
 
-/// Writes g as a one-component musel model (YAML, or JSON when the extension is .json).
+/// Writes g as a one-component musel model, YAML or JSON, streamed: the text is never held
+/// whole (write_automaton writes files this way). Throws model_error when g has states but no
+/// initial state, std::runtime_error when the stream fails.
+void write_yaml(std::ostream& out, const automaton& g);
+void write_json_model(std::ostream& out, const automaton& g);
+/// The same as text, for small automata.
 std::string to_yaml(const automaton& g);
 std::string to_json_model(const automaton& g);
 
 /// Writes a file atomically (temporary file in the same folder, then rename): a failed
 /// write never leaves a partial file behind. Throws std::runtime_error on I/O failure.
 void write_file_atomically(const std::filesystem::path& file, const std::string& contents);
+/// The same with the contents streamed by `write` (buffered, 1 MiB at a time): an exception
+/// from `write` removes the temporary file and propagates.
+void write_file_atomically(const std::filesystem::path& file,
+                           const std::function<void(std::ostream&)>& write);
 
 /// Writes g to `file`, format by extension: .yaml/.yml, .json, .gen, .dot.
 void write_automaton(const automaton& g, const std::filesystem::path& file);

@@ -66,6 +66,18 @@ struct prism_mdp_options {
 /// state has no controllable event). Throws model_error for invalid costs or too many choices.
 prism_model to_prism_mdp(const automaton& plant, const prism_mdp_options& options = {});
 
+/// The same exports written straight to prefix.tra, .lab, .srew, .pm/.nm (and .pos.srew,
+/// .neg.srew when `split_rewards`), each atomically and streamed: the rows are generated again
+/// for every file instead of kept, so memory stays that of the automaton (a 10^6-state,
+/// 32-choice decision process is gigabytes of text). Returns the counts, shift and reason of
+/// prism_model with its texts empty; `written` (when given) gets the paths.
+prism_model write_prism_dtmc(const automaton& g, const std::filesystem::path& prefix,
+                             bool split_rewards = false,
+                             std::vector<std::filesystem::path>* written = nullptr);
+prism_model write_prism_mdp(const automaton& plant, const prism_mdp_options& options,
+                            const std::filesystem::path& prefix, bool split_rewards = false,
+                            std::vector<std::filesystem::path>* written = nullptr);
+
 /// Writes prefix.tra, prefix.lab, prefix.srew and prefix.pm (or .nm for an MDP), and
 /// prefix.pos.srew, prefix.neg.srew when `split_rewards`, each atomically; returns the paths
 /// written.
