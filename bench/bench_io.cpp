@@ -17,6 +17,7 @@
 #include <string>
 
 #include "musel/generate/generate.hpp"
+#include "musel/io/file_policy.hpp"
 #include "musel/io/model_file.hpp"
 #include "support/model_yaml_cpp.hpp"
 
@@ -95,8 +96,9 @@ int main(int argc, char** argv) {
     write_automaton(random_chain(std::stoul(argv[2]), 10, 0.90, 0.99, 0.0, 1), argv[3]);
     return 0;
   }
-  if (argc == 3 && (std::strcmp(argv[1], "--read") == 0 ||
-                    std::strcmp(argv[1], "--read-legacy") == 0)) {
+  if (argc == 3 &&
+      (std::strcmp(argv[1], "--read") == 0 || std::strcmp(argv[1], "--read-legacy") == 0)) {
+    set_max_input_size(std::uint64_t{1} << 40);  // the 10^6-state JSON chain is 1.1 GB
     const auto t0 = std::chrono::steady_clock::now();
     const model m = std::strcmp(argv[1], "--read") == 0
                         ? read_model(argv[2])
@@ -104,12 +106,14 @@ int main(int argc, char** argv) {
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const automaton& g = m.components.front();
     std::size_t names = 0;
-    for (const std::string& n : g.state_names_view()) names += sizeof n + (n.size() > 15 ? n.size() + 1 : 0);
+    for (const std::string& n : g.state_names_view())
+      names += sizeof n + (n.size() > 15 ? n.size() + 1 : 0);
     const double bytes = static_cast<double>(g.num_transitions() * (sizeof(transition) + 8) +
                                              g.num_states() * (8 + 8 + 1) + names);
-    fmt::print("{} states, {} transitions in {:.3f} s ({:.1f} MB/s); the automaton holds {:.1f} MB\n",
-               g.num_states(), g.num_transitions(), s,
-               static_cast<double>(fs::file_size(argv[2])) / s / 1e6, bytes / 1e6);
+    fmt::print(
+        "{} states, {} transitions in {:.3f} s ({:.1f} MB/s); the automaton holds {:.1f} MB\n",
+        g.num_states(), g.num_transitions(), s,
+        static_cast<double>(fs::file_size(argv[2])) / s / 1e6, bytes / 1e6);
     return 0;
   }
   benchmark::Initialize(&argc, argv);

@@ -82,13 +82,14 @@ std::string json_error(const std::string& text) {
 // Every musel model in examples/ and tests/data/.
 std::vector<fs::path> model_files() {
   std::vector<fs::path> out;
-  for (const fs::path dir : {fs::path(MUSEL_SOURCE_DIR) / "examples",
-                             fs::path(MUSEL_SOURCE_DIR) / "tests" / "data"}) {
+  for (const fs::path& dir :
+       {fs::path(MUSEL_SOURCE_DIR) / "examples", fs::path(MUSEL_SOURCE_DIR) / "tests" / "data"}) {
     for (const auto& f : fs::recursive_directory_iterator(dir)) {
       const std::string ext = f.path().extension().string();
       if (ext != ".yaml" && ext != ".yml" && ext != ".json") continue;
       const std::string text = slurp(f.path());
-      if (text.starts_with("musel: 1") || text.find("\"musel\": 1") != std::string::npos)
+      if (text.starts_with("musel: 1") || text.find("\nmusel: 1") != std::string::npos ||
+          text.find("\"musel\": 1") != std::string::npos)
         out.push_back(f.path());
     }
   }
@@ -139,12 +140,14 @@ std::string reference_json(const automaton& g) {
   return doc.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
 }
 
-automaton awkward() {
+// Names that need quotes and escapes; with `utf8` false also one that is not UTF-8 (JSON
+// only: libyaml reads UTF-8 text alone).
+automaton awkward(bool utf8 = true) {
   auto events = std::make_shared<event_table>();
   const event_id a = events->add("a", true);
   const event_id q = events->add("quote\"d\\", false);
   const event_id u = events->add("caf\xc3\xa9\x01", false);
-  events->add("blocked\xff", false);  // not UTF-8: U+FFFD in JSON
+  events->add(utf8 ? "blocked" : "blocked\xff", false);  // not UTF-8: U+FFFD in JSON
   automaton_builder b(events, "odd \"name\"");
   const state_id s = b.add_state("yes", 0.25);
   const state_id t = b.add_state("tab\there|x", -1.0);
@@ -176,13 +179,15 @@ TEST(ModelReaders, EveryModelFileReadsAsWithYamlCpp) {
     if (legacy.components.size() == 1 && legacy.chi_overrides.empty() && legacy.costs.empty()) {
       const automaton& g = legacy.components.front();
       expect_same(g, parse_model_json(to_json_model(g), "back.json").components.front());
+      // The JSON musel writes is YAML to libyaml too.
+      expect_same(g, parse_model_yaml(to_json_model(g), "back.yaml").components.front());
       expect_same(g, parse_model_yaml(to_yaml(g), "back.yaml").components.front());
     }
   }
 }
 
 TEST(ModelReaders, JsonWriterIsByteIdenticalToTheDocumentDump) {
-  EXPECT_EQ(to_json_model(awkward()), reference_json(awkward()));
+  EXPECT_EQ(to_json_model(awkward(false)), reference_json(awkward(false)));
   for (std::uint64_t seed : {1u, 2u, 3u}) {
     const automaton g = random_chain(300, 4, 0.5, 0.99, 0.5, seed);
     EXPECT_EQ(to_json_model(g), reference_json(g));
@@ -198,11 +203,16 @@ TEST(ModelReaders, JsonWriterIsByteIdenticalToTheDocumentDump) {
 TEST(ModelReaders, AwkwardNamesRoundTripThroughBothSyntaxes) {
   const automaton g = awkward();
   expect_same(g, parse_model_yaml(to_yaml(g), "m.yaml").components.front());
+  expect_same(g, parse_model_json(to_json_model(g), "m.json").components.front());
   // JSON replaces the byte that is not UTF-8, nothing else.
-  const automaton j = parse_model_json(to_json_model(g), "m.json").components.front();
+  const automaton b = awkward(false);
+  const automaton j = parse_model_json(to_json_model(b), "m.json").components.front();
   EXPECT_EQ(j.events().name(3), "blocked\xef\xbf\xbd");
-  EXPECT_EQ(j.state_names(), g.state_names());
-  EXPECT_EQ(j.name(), g.name());
+  EXPECT_EQ(j.state_names(), b.state_names());
+  EXPECT_EQ(j.name(), b.name());
+  // YAML text must be UTF-8 (libyaml checks), so such a name written as YAML is refused when
+  // read back, with its location.
+  EXPECT_NE(yaml_error(to_yaml(b)).find("m.yaml:"), std::string::npos);
 }
 
 TEST(ModelReaders, ChainRoundTripsThroughFilesLargerThanAChunk) {
@@ -221,10 +231,9 @@ TEST(ModelReaders, ChainRoundTripsThroughFilesLargerThanAChunk) {
     EXPECT_EQ(back.state_name(4321), "4321");
     EXPECT_TRUE(std::equal(g.transitions().begin(), g.transitions().end(),
                            back.transitions().begin(), back.transitions().end()));
-    EXPECT_TRUE(std::equal(g.costs().begin(), g.costs().end(), back.costs().begin(),
-                           back.costs().end()));
     EXPECT_TRUE(
-        std::equal(g.chi().begin(), g.chi().end(), back.chi().begin(), back.chi().end()));
+        std::equal(g.costs().begin(), g.costs().end(), back.costs().begin(), back.costs().end()));
+    EXPECT_TRUE(std::equal(g.chi().begin(), g.chi().end(), back.chi().begin(), back.chi().end()));
     EXPECT_EQ(back.initial(), g.initial());
     // Written again, the same bytes.
     std::ostringstream again;
@@ -275,13 +284,13 @@ musel: 1
     {"name": "b", "controllable": true}], "name": "m", "musel": 1})";
   expect_same_model(expected, parse_model_json(json, "m.json"));
   // Errors found late are still located, and reported in file order.
-  EXPECT_EQ(yaml_error("automata:\n  - {name: g, initial: s, transitions: [[s, zz, s]], "
+  EXPECT_EQ(yaml_error("automata:\n  - {name: g, initial: s, transitions: [[s, zzzz, s]], "
                        "states: [s]}\nevents: [a]\nmusel: 1\n"),
-            "m.yaml:2:41: unknown event 'zz' (events are declared in the top-level 'events:' "
+            "m.yaml:2:45: unknown event 'zzzz' (events are declared in the top-level 'events:' "
             "list)");
   EXPECT_EQ(yaml_error("musel: 1\nevents: [a]\nautomata:\n  - initial: s\n    transitions: [[s, "
                        "a, tt]]\n    states: [s, t]\n    name: g\n"),
-            "m.yaml:5:25: unknown state 'tt' in automaton 'g' (did you mean 't'?)");
+            "m.yaml:5:26: unknown state 'tt' in automaton 'g' (did you mean 't'?)");
 }
 
 TEST(ModelReaders, RepeatedTransitionsAcrossRowsAreChecked) {
@@ -292,10 +301,11 @@ TEST(ModelReaders, RepeatedTransitionsAcrossRowsAreChecked) {
             "m.yaml:10:9: nondeterministic: state 's' has two transitions on event 'a' (to 't' "
             "at line 8 and to 's')");
   // The same transition twice counts once, with or without other rows between.
-  const model m = parse_model_yaml("musel: 1\nevents: [a]\nautomata:\n  - name: g\n    initial: "
-                                   "s\n    states: [s, t]\n    transitions:\n      - [s, a, t]\n"
-                                   "      - [t, a, s]\n      - [s, a, t]\n",
-                                   "m.yaml");
+  const model m = parse_model_yaml(
+      "musel: 1\nevents: [a]\nautomata:\n  - name: g\n    initial: "
+      "s\n    states: [s, t]\n    transitions:\n      - [s, a, t]\n"
+      "      - [t, a, s]\n      - [s, a, t]\n",
+      "m.yaml");
   EXPECT_EQ(m.components.front().num_transitions(), 2u);
 }
 
@@ -309,7 +319,8 @@ TEST(ModelReaders, JsonSyntaxErrorsAreLocated) {
             "m.json:1:24: malformed JSON: a string ends at the end of the line (a newline in a "
             "string is written \\n)");
   EXPECT_EQ(json_error("{\"musel\": 01}"), "m.json:1:11: malformed JSON: malformed number '01'");
-  EXPECT_EQ(json_error("{\"musel\": NaN}"), "m.json:1:11: malformed JSON: expected a value, got 'N'");
+  EXPECT_EQ(json_error("{\"musel\": NaN}"),
+            "m.json:1:11: malformed JSON: expected a value, got 'N'");
   EXPECT_EQ(json_error("{\"musel\": 1} x"),
             "m.json:1:14: malformed JSON: unexpected text after the end of the JSON document");
   EXPECT_EQ(json_error("{\"musel\": 1, \"events\": [\n  [\"a\""),
@@ -320,10 +331,10 @@ TEST(ModelReaders, JsonSyntaxErrorsAreLocated) {
             "m.json:1:14: duplicate key 'musel' (first given at line 1)");
   EXPECT_EQ(json_error("{\"musel\": 1, \"events\": [{\"name\": \"a\", \"controllable\": 1}], "
                        "\"automata\": [{\"states\": []}]}"),
-            "m.json:1:54: expected true or false for 'controllable', got '1'");
+            "m.json:1:55: expected true or false for 'controllable', got '1'");
   EXPECT_EQ(json_error("{\"musel\": 1, \"events\": [], \"automata\": [{\"initial\": \"s\", "
                        "\"states\": [{\"name\": \"s\", \"chi\": \"0.5\"}]}]}"),
-            "m.json:1:87: expected a number for chi, got the string '0.5'");
+            "m.json:1:90: expected a number for chi, got the string '0.5'");
   EXPECT_EQ(json_error("  \n "),
             "m.json:1:1: empty model: expected a map with the keys musel, name, events and "
             "automata");
@@ -341,7 +352,7 @@ TEST(ModelReaders, JsonSyntaxErrorsAreLocated) {
 
 TEST(ModelReaders, DeepNestingIsRefusedWithALocatedError) {
   EXPECT_EQ(json_error("{\"musel\": 1, \"events\": " + std::string(20000, '[')),
-            "m.json:1:10024: malformed JSON: nesting deeper than 10000 levels");
+            "m.json:1:10023: malformed JSON: nesting deeper than 10000 levels");
   const std::string yaml = yaml_error("musel: 1\nevents: " + std::string(20000, '['));
   EXPECT_NE(yaml.find("m.yaml:2:"), std::string::npos) << yaml;
   EXPECT_NE(yaml.find("nesting deeper than 10000 levels"), std::string::npos) << yaml;
@@ -434,4 +445,23 @@ TEST(ModelReaders, StreamedFileWriteLeavesNothingOnError) {
   EXPECT_THROW(write_automaton(std::move(b).build(), file), model_error);
   EXPECT_EQ(slurp(file), "old\n");
   fs::remove_all(dir);
+}
+
+TEST(ModelReaders, IndexNamesMixedWithOtherNames) {
+  // States named by their indices first (no name table), then other names: the table is
+  // built on the way; and names that are indices out of place.
+  for (const char* states :
+       {"[\"0\", \"1\", a, \"2\", \"07\"]", "[\"1\", \"0\", \"2\", a, \"07\"]"}) {
+    const std::string text = std::string(
+                                 "musel: 1\nevents: [e, f]\nautomata:\n  - name: g\n    "
+                                 "initial: \"0\"\n    states: ") +
+                             states +
+                             "\n    transitions:\n      - [\"0\", e, a]\n      - [a, f, \"2\"]\n"
+                             "      - [\"2\", e, \"07\"]\n      - [\"07\", f, \"1\"]\n";
+    SCOPED_TRACE(states);
+    expect_same_model(parse_model_yaml_cpp(text, "m.yaml"), parse_model_yaml(text, "m.yaml"));
+  }
+  EXPECT_EQ(yaml_error("musel: 1\nevents: [e]\nautomata:\n  - {name: g, initial: \"0\", states: "
+                       "[\"0\", \"1\"], transitions: [[\"0\", e, \"2\"]]}\n"),
+            "m.yaml:4:72: unknown state '2' in automaton 'g' (did you mean '0'?)");
 }

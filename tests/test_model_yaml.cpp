@@ -357,7 +357,8 @@ automata:
 events: [a, b
 automata: []
 )",
-     "m.yaml:3:9: malformed YAML: end of sequence flow not found"},
+     "m.yaml:3:9: malformed YAML: did not find expected ',' or ']' (while parsing a flow sequence "
+     "that starts at line 2, column 9)"},
     {"no automata", "musel: 1\nevents: [a]\nautomata: []\n",
      "m.yaml:3:11: the model has no automata: 'automata' needs at least one"},
     {"duplicate state",

@@ -1,8 +1,8 @@
 // JSON as node events (model_events.hpp): a streaming pull lexer over a whole text or a file
 // read in 1 MiB chunks, with exact line:column positions (columns in bytes), strict RFC 8259
 // syntax (no comments, no trailing commas, no NaN; a leading byte order mark is skipped),
-// UTF-16 escapes decoded to UTF-8; bytes that are not UTF-8 are taken as they are. A scalar's text points into
-// the input buffer unless it had escapes; nothing is allocated per value.
+// UTF-16 escapes decoded to UTF-8; bytes that are not UTF-8 are taken as they are. A scalar's text
+// points into the input buffer unless it had escapes; nothing is allocated per value.
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <unistd.h>
@@ -127,9 +127,7 @@ class json_source final : public event_source {
     throw syntax_error{pos, "malformed JSON: " + std::move(message)};
   }
 
-  text_pos here() const {
-    return {line_, static_cast<int>(base_ + i_ - line_start_) + 1};
-  }
+  text_pos here() const { return {line_, static_cast<int>(base_ + i_ - line_start_) + 1}; }
 
   // Keeps data_[keep, size_) and appends more input; false at the end of the input. Indices
   // past `keep` stay valid after subtracting the returned shift (in `shift`).
@@ -184,9 +182,10 @@ class json_source final : public event_source {
     }
     if (stack_.empty()) fail("unexpected end of the input: expected a value");
     const open_at& o = opened_.back();
-    fail(fmt::format("unexpected end of the input: the {} opened at line {}, column {} is not "
-                     "closed",
-                     stack_.back() == '{' ? "object" : "array", o.line, o.column));
+    fail(
+        fmt::format("unexpected end of the input: the {} opened at line {}, column {} is not "
+                    "closed",
+                    stack_.back() == '{' ? "object" : "array", o.line, o.column));
   }
 
   struct open_at {
@@ -261,8 +260,8 @@ class json_source final : public event_source {
   }
 
   static bool is_word(char c) {
-    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
-           c == '_' || c == '.' || c == '+' || c == '-';
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
+           c == '.' || c == '+' || c == '-';
   }
 
   void number(node_event& e) {
@@ -401,7 +400,7 @@ class json_source final : public event_source {
           break;
         }
         default:
-          i_ -= 1;
+          i_ -= 2;  // at the backslash
           fail(fmt::format("invalid escape \\{} in a string",
                            quote_for_message(std::string_view(&x, 1))));
       }

@@ -56,9 +56,8 @@ class yaml_source final : public event_source {
   explicit yaml_source(byte_input& in) {
     if (!yaml_parser_initialize(&parser_)) throw std::bad_alloc();
     if (in.in_memory()) {
-      yaml_parser_set_input_string(&parser_,
-                                   reinterpret_cast<const unsigned char*>(in.text().data()),
-                                   in.text().size());
+      yaml_parser_set_input_string(
+          &parser_, reinterpret_cast<const unsigned char*>(in.text().data()), in.text().size());
     } else {
       yaml_parser_set_input(&parser_, read_handler, &in);
     }
@@ -99,8 +98,8 @@ class yaml_source final : public event_source {
         case YAML_SEQUENCE_START_EVENT: {
           const bool map = y.type == YAML_MAPPING_START_EVENT;
           if (depth_ >= max_nesting)
-            throw syntax_error{e.pos, fmt::format("malformed YAML: nesting deeper than {} levels",
-                                                  max_nesting)};
+            throw syntax_error{
+                e.pos, fmt::format("malformed YAML: nesting deeper than {} levels", max_nesting)};
           ++depth_;
           e.kind = map ? node_kind::map : node_kind::seq;
           const yaml_char_t* anchor =
@@ -172,9 +171,9 @@ class yaml_source final : public event_source {
     have_event_ = false;
     if (!yaml_parser_parse(&parser_, &event_)) {
       const text_pos at = position(parser_.problem_mark);
-      if (root_done_ || (documents_ > 0 && depth_ == 0 && parser_.context == nullptr &&
-                         parser_.problem &&
-                         std::strstr(parser_.problem, "did not find expected <document start>")))
+      if (root_done_ ||
+          (documents_ > 0 && depth_ == 0 && parser_.context == nullptr && parser_.problem &&
+           std::strstr(parser_.problem, "did not find expected <document start>")))
         throw syntax_error{at,
                            "unexpected text after the end of the YAML document (a model file "
                            "holds one document)"};
@@ -182,8 +181,8 @@ class yaml_source final : public event_source {
       message += parser_.problem ? parser_.problem : "cannot parse";
       if (parser_.context) {
         const text_pos c = position(parser_.context_mark);
-        message += fmt::format(" ({} that starts at line {}, column {})", parser_.context,
-                               c.line, c.column);
+        message += fmt::format(" ({} that starts at line {}, column {})", parser_.context, c.line,
+                               c.column);
       }
       throw syntax_error{at, message};
     }
@@ -194,7 +193,8 @@ class yaml_source final : public event_source {
   void start_recording(const yaml_char_t* anchor, const node_event& e) {
     anchors_[reinterpret_cast<const char*>(anchor)] = static_cast<int>(recordings_.size());
     recordings_.push_back({});
-    open_.push_back({static_cast<int>(recordings_.size()) - 1, depth_ - (e.kind == node_kind::scalar ? 0 : 1)});
+    open_.push_back(
+        {static_cast<int>(recordings_.size()) - 1, depth_ - (e.kind == node_kind::scalar ? 0 : 1)});
   }
 
   // Appends e to every open recording (the scalar's text and tag copied).

@@ -51,20 +51,43 @@ bool same_cost(double a, double b) {
   return (std::isnan(a) && std::isnan(b)) || a == b;
 }
 
-// State names to ids: open addressing over the ids (4 bytes a slot), hashed by name.
+// State names to ids: open addressing over the ids (4 bytes a slot), hashed by name. While
+// every state k is named "k" (how unnamed automata are written) there is no table at all.
 class name_index {
  public:
   explicit name_index(const std::vector<std::string>& names) : names_(names) {}
   state_id find(std::string_view name) const {
-    if (slots_.empty()) return no_state;
+    if (index_named_) {
+      if (name.empty() || name.size() > 9 || (name[0] == '0' && name.size() > 1)) return no_state;
+      std::uint32_t k = 0;
+      for (char c : name) {
+        if (c < '0' || c > '9') return no_state;
+        k = 10 * k + static_cast<std::uint32_t>(c - '0');
+      }
+      return k < count_ ? k : no_state;
+    }
     const std::size_t mask = slots_.size() - 1;
-    for (std::size_t i = std::hash<std::string_view>{}(name) & mask;; i = (i + 1) & mask) {
+    for (std::size_t i = std::hash<std::string_view>{}(name)&mask;; i = (i + 1) & mask) {
       const std::uint32_t v = slots_[i];
       if (v == 0) return no_state;
       if (names_[v - 1] == name) return v - 1;
     }
   }
+  // Adds names_[id], id being the next one.
   void insert(state_id id) {
+    if (index_named_) {
+      char digits[16];
+      const auto r = std::to_chars(digits, digits + sizeof digits, id);
+      if (names_[id] == std::string_view(digits, static_cast<std::size_t>(r.ptr - digits))) {
+        ++count_;
+        return;
+      }
+      index_named_ = false;
+      for (state_id k = 0; k < count_; ++k) {
+        if (2 * (k + 1) > slots_.size()) grow();
+        place(k);
+      }
+    }
     if (2 * (count_ + 1) > slots_.size()) grow();
     place(id);
     ++count_;
@@ -72,6 +95,7 @@ class name_index {
   void clear() {
     std::vector<std::uint32_t>().swap(slots_);
     count_ = 0;
+    index_named_ = true;
   }
 
  private:
@@ -90,6 +114,7 @@ class name_index {
   const std::vector<std::string>& names_;
   std::vector<std::uint32_t> slots_;
   std::size_t count_ = 0;
+  bool index_named_ = true;  // every state k so far is named "k"
 };
 
 struct pending_transition {
@@ -286,8 +311,8 @@ class reader {
       advance();
       auto first = std::find_if(seen.begin(), seen.end(), [&](auto& p) { return p.first == key; });
       if (first != seen.end()) {
-        report(at(key_pos, fmt::format("duplicate key '{}' (first given at line {})", key,
-                                       first->second)));
+        report(at(key_pos,
+                  fmt::format("duplicate key '{}' (first given at line {})", key, first->second)));
         skip();
         continue;
       }
@@ -364,8 +389,8 @@ class reader {
   std::optional<double> number(node_kind kind, scalar_style style, bool null, std::string_view tag,
                                std::string_view text, text_pos pos, std::string_view what) {
     const bool numeric_tag = style == scalar_style::plain ||
-                             (style == scalar_style::tagged && (tag == "tag:yaml.org,2002:float" ||
-                                                                tag == "tag:yaml.org,2002:int"));
+                             (style == scalar_style::tagged &&
+                              (tag == "tag:yaml.org,2002:float" || tag == "tag:yaml.org,2002:int"));
     if (kind != node_kind::scalar || !numeric_tag || (null && style == scalar_style::plain)) {
       const bool scalar = kind == node_kind::scalar && !(null && style == scalar_style::plain);
       report(at(pos, fmt::format("expected a number for {}, got {}{}", what,
@@ -373,7 +398,8 @@ class reader {
       return std::nullopt;
     }
     bool special = false;
-    for (std::size_t i = 0; i + 2 < text.size() + 0 && !special; ++i) {
+    const bool letters = text.find_first_of("nNiI") != std::string_view::npos;
+    for (std::size_t i = 0; letters && i + 2 < text.size() && !special; ++i) {
       auto lc = [&](std::size_t k) {
         return static_cast<char>(std::tolower(static_cast<unsigned char>(text[k])));
       };
@@ -381,8 +407,8 @@ class reader {
                 (lc(i) == 'i' && lc(i + 1) == 'n' && lc(i + 2) == 'f');
     }
     if (special) {
-      report(at(pos, fmt::format("{} must be a finite number, got {}", what,
-                                 quote_for_message(text))));
+      report(at(pos,
+                fmt::format("{} must be a finite number, got {}", what, quote_for_message(text))));
       return std::nullopt;
     }
     std::string_view digits = text;
@@ -396,7 +422,8 @@ class reader {
     }
     if (digits.empty() || ec != std::errc{} || ptr != digits.data() + digits.size() ||
         (digits.size() < text.size() && digits.front() == '-')) {
-      report(at(pos, fmt::format("expected a number for {}, got {}", what, quote_for_message(text))));
+      report(
+          at(pos, fmt::format("expected a number for {}, got {}", what, quote_for_message(text))));
       return std::nullopt;
     }
     return value;
@@ -877,7 +904,8 @@ class reader {
     auto by_event = [](const pending_transition& a, const pending_transition& b) {
       return a.event < b.event;
     };
-    if (!std::is_sorted(r.begin(), r.end(), by_event)) std::stable_sort(r.begin(), r.end(), by_event);
+    if (!std::is_sorted(r.begin(), r.end(), by_event))
+      std::stable_sort(r.begin(), r.end(), by_event);
     if (d.counts.empty()) d.counts.assign(d.names.size(), 0);
     std::uint64_t kept = 0;
     std::size_t first = 0;
@@ -1130,31 +1158,32 @@ class reader {
         advance();
         std::size_t count = 0;
         while (ev_.kind != node_kind::seq_end && ev_.kind != node_kind::end) {
-          if (count < 3) take(count == 0 ? s : count == 1 ? e : c);
-          else skip();
+          if (count < 3)
+            take(count == 0 ? s : count == 1 ? e : c);
+          else
+            skip();
           ++count;
         }
         advance();
         if (count != 3) {
-          report(at(item, fmt::format("a cost entry is [state, event, cost]; got a list of {}",
-                                      count)));
+          report(at(item,
+                    fmt::format("a cost entry is [state, event, cost]; got a list of {}", count)));
           continue;
         }
       } else if (ev_.kind == node_kind::map) {
         bool hs = false, he = false, hc = false;
-        for_each_key({"state", "event", "cost"}, "a cost entry",
-                     [&](std::string_view k, text_pos) {
-                       if (k == "state") {
-                         hs = true;
-                         take(s);
-                       } else if (k == "event") {
-                         he = true;
-                         take(e);
-                       } else {
-                         hc = true;
-                         take(c);
-                       }
-                     });
+        for_each_key({"state", "event", "cost"}, "a cost entry", [&](std::string_view k, text_pos) {
+          if (k == "state") {
+            hs = true;
+            take(s);
+          } else if (k == "event") {
+            he = true;
+            take(e);
+          } else {
+            hc = true;
+            take(c);
+          }
+        });
         if (!hs || !he || !hc) {
           report(at(item, "a cost entry needs 'state', 'event' and 'cost'"));
           continue;
@@ -1182,7 +1211,7 @@ class reader {
   std::deque<draft> drafts_;  // stable addresses: a draft's name index refers to its names
   draft* current_ = nullptr;
   slot slots_[4];
-  std::vector<int> event_lines_;   // line of each event's declaration
+  std::vector<int> event_lines_;  // line of each event's declaration
   bool version_seen_ = false, events_seen_ = false, events_done_ = false;
   bool automata_seen_ = false, component_costs_ = false;
   std::unordered_map<std::string, event_id> early_event_index_;
@@ -1199,9 +1228,8 @@ model read_events(detail::event_source& events, const std::string& source) {
   } catch (const stop_reading&) {
     throw parse_error(r.take_diagnostics());
   } catch (const detail::syntax_error& e) {
-    std::vector<diagnostic> ds = r.take_diagnostics();
-    ds.push_back(diagnostic{source, e.pos.line, e.pos.column, e.message});
-    throw parse_error(std::move(ds));
+    // Malformed text makes what was found before it beside the point: it is the one error.
+    throw parse_error(diagnostic{source, e.pos.line, e.pos.column, e.message});
   }
 }
 

@@ -84,10 +84,13 @@ class exporter {
     std::vector<state_id> mass_losing;
     for (state_id s = 0; s < g.num_states(); ++s) {
       std::size_t choices = 0;
-      for_each_choice(s, [&](const row& r, const std::string&) {
-        m_.transitions += r.size();
-        ++choices;
-      }, &mass_losing);
+      for_each_choice(
+          s,
+          [&](const row& r, const std::string&) {
+            m_.transitions += r.size();
+            ++choices;
+          },
+          &mass_losing);
       m_.choices += choices;
     }
     m_.transitions += 1;

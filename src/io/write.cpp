@@ -13,9 +13,9 @@
 #include <cstring>
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <ostream>
 #include <sstream>
-#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -151,7 +151,8 @@ void json_string(text_out& out, std::string_view s) {
     out.put('"');
     return;
   }
-  out.put(nlohmann::json(std::string(s)).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+  out.put(nlohmann::json(std::string(s))
+              .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
 }
 
 void json_number(text_out& out, double v) {
@@ -267,8 +268,10 @@ void write_json_model(std::ostream& os, const automaton& g) {
     with_state_name(g, g.initial(), name);
   }
   key("states");
-  if (g.num_states() == 0) out.put("[]");
-  else out.put('[');
+  if (g.num_states() == 0)
+    out.put("[]");
+  else
+    out.put('[');
   for (state_id s = 0; s < g.num_states(); ++s) {
     out.put(s ? ",\n        {\n          \"name\": " : "\n        {\n          \"name\": ");
     with_state_name(g, s, name);
@@ -276,7 +279,8 @@ void write_json_model(std::ostream& os, const automaton& g) {
       out.put(",\n          \"chi\": ");
       json_number(out, g.chi(s));
     }
-    if (!default_marked(g, s)) out.put(g.marked(s) ? ",\n          \"marked\": true" : ",\n          \"marked\": false");
+    if (!default_marked(g, s))
+      out.put(g.marked(s) ? ",\n          \"marked\": true" : ",\n          \"marked\": false");
     out.put("\n        }");
     out.maybe_flush();
   }
@@ -291,8 +295,10 @@ void write_json_model(std::ostream& os, const automaton& g) {
     out.put("\n      ]");
   }
   key("transitions");
-  if (g.num_transitions() == 0) out.put("[]");
-  else out.put('[');
+  if (g.num_transitions() == 0)
+    out.put("[]");
+  else
+    out.put('[');
   const auto costs = g.costs();
   bool first = true;
   for (state_id s = 0; s < g.num_states(); ++s) {

@@ -62,10 +62,10 @@ int open_input(const std::filesystem::path& file, const std::string& what) {
 
 void throw_too_big(const std::filesystem::path& file, const std::string& what,
                    std::uint64_t limit) {
-  throw parse_error(diagnostic{
-      file.string(), 0, 0,
-      fmt::format("{} is larger than the input limit of {} (--max-input-size)", what,
-                  bytes_text(limit))});
+  throw parse_error(
+      diagnostic{file.string(), 0, 0,
+                 fmt::format("{} is larger than the input limit of {} (--max-input-size)", what,
+                             bytes_text(limit))});
 }
 
 std::string read_file(const std::filesystem::path& file, const std::string& what) {
