@@ -282,3 +282,44 @@ TEST(Prism, WritesTheFiles) {
   std::getline(in, first);
   EXPECT_EQ(first, "0=\"init\" 1=\"sink\" 2=\"good\" 3=\"bad\"");
 }
+
+// The streamed export writes the same bytes as the texts of to_prism_* (which match the
+// exporter that built every file as one string, checked by hand when it was replaced).
+TEST(Prism, StreamedFilesAreTheTexts) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "musel-prism-stream";
+  std::filesystem::create_directories(dir);
+  auto slurp = [](const std::filesystem::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  };
+  automaton g = random_chain(300, 4, 0.5, 0.99, 0.5, 9);
+  for (state_id s = 0; s < g.num_states(); s += 4) g.set_chi(s, -0.75);
+  const prism_model chain = to_prism_dtmc(g);
+  std::vector<std::filesystem::path> written;
+  const prism_model c = write_prism_dtmc(g, dir / "c", true, &written);
+  ASSERT_EQ(written.size(), 6u);
+  EXPECT_EQ(slurp(dir / "c.tra"), chain.tra);
+  EXPECT_EQ(slurp(dir / "c.lab"), chain.lab);
+  EXPECT_EQ(slurp(dir / "c.srew"), chain.srew);
+  EXPECT_EQ(slurp(dir / "c.pos.srew"), chain.srew_positive);
+  EXPECT_EQ(slurp(dir / "c.neg.srew"), chain.srew_negative);
+  EXPECT_EQ(slurp(dir / "c.pm"), chain.language);
+  EXPECT_EQ(c.transitions, chain.transitions);
+  EXPECT_TRUE(c.tra.empty());
+  const prism_model mdp = to_prism_mdp(g, {});
+  const prism_model d = write_prism_mdp(g, {}, dir / "d");
+  EXPECT_EQ(slurp(dir / "d.tra"), mdp.tra);
+  EXPECT_EQ(slurp(dir / "d.srew"), mdp.srew);
+  EXPECT_EQ(slurp(dir / "d.nm"), mdp.language);
+  EXPECT_GT(d.reward_shift, 0.0);
+  EXPECT_EQ(d.reward_shift, mdp.reward_shift);
+  EXPECT_EQ(d.choices, mdp.choices);
+  // Too many choices: nothing is written.
+  prism_mdp_options few;
+  few.max_choices = 1;
+  EXPECT_THROW(write_prism_mdp(g, few, dir / "e"), model_error);
+  EXPECT_FALSE(std::filesystem::exists(dir / "e.tra"));
+  std::filesystem::remove_all(dir);
+}
