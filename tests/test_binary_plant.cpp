@@ -490,17 +490,17 @@ TEST(StreamedAtomicWrite, AFailingProducerLeavesNothing) {
   const fs::path f = scratch() / "streamed.bin";
   fs::remove(f);
   EXPECT_THROW(write_file_atomically(f,
-                                     [](const byte_sink& out) {
-                                       out("abc", 3);
+                                     [](std::ostream& out) {
+                                       out.write("abc", 3);
                                        throw model_error("stop");
                                      }),
                model_error);
   EXPECT_FALSE(fs::exists(f));
   for (const auto& e : fs::directory_iterator(scratch()))
     EXPECT_EQ(e.path().filename().string().find(".streamed.bin.tmp."), std::string::npos);
-  write_file_atomically(f, [](const byte_sink& out) {
-    out("ab", 2);
-    out("cd", 2);
+  write_file_atomically(f, [](std::ostream& out) {
+    out.write("ab", 2);
+    out.write("cd", 2);
   });
   EXPECT_EQ(bytes_of(f), (std::vector<unsigned char>{'a', 'b', 'c', 'd'}));
 }

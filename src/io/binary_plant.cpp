@@ -20,6 +20,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <ostream>
 #include <thread>
 
 #include "musel/io/model_file.hpp"
@@ -281,19 +282,17 @@ void write_binary_plant(const automaton& g, const std::filesystem::path& file) {
     h.crc[k] = pieces[k].size ? crc_of(p, pieces[k].size) : 0;
   }
   const auto header = encode_binary_plant_header(h);
-  write_file_atomically(file, [&](const byte_sink& out) {
+  write_file_atomically(file, [&](std::ostream& os) {
+    const auto out = [&](const void* data, std::uint64_t size) {
+      os.write(static_cast<const char*>(data), static_cast<std::streamsize>(size));
+    };
     static constexpr unsigned char zeros[binary_plant_alignment] = {};
     out(header.data(), header.size());
     std::uint64_t at = header.size();
     for (std::size_t k = 0; k < binary_plant_sections; ++k) {
       out(zeros, layout.section[k].offset - at);
       const auto* p = static_cast<const unsigned char*>(k == 6 ? marked.data() : pieces[k].data);
-      // Pieces of at most 1 GiB: write(2) moves at most about 2 GiB at once.
-      for (std::uint64_t done = 0; done < pieces[k].size;) {
-        const std::uint64_t n = std::min<std::uint64_t>(pieces[k].size - done, 1u << 30);
-        out(p + done, n);
-        done += n;
-      }
+      out(p, pieces[k].size);
       at = layout.section[k].offset + pieces[k].size;
     }
   });
