@@ -24,3 +24,8 @@ if(TARGET musel_robot)
   target_include_directories(bench_testbed PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(bench_testbed PRIVATE musel::robot OpenSSL::SSL OpenSSL::Crypto)
 endif()
+# This machine's memory bandwidth (copy, scale, add, triad on 1 and 2 threads): the limit the
+# solver and composition figures are compared with.
+musel_add_bench(bench_stream bench_stream.cpp)
+find_package(Threads REQUIRED)
+target_link_libraries(bench_stream PRIVATE Threads::Threads)

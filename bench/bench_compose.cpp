@@ -3,6 +3,9 @@
 //   bench_compose                      Google Benchmark run (time, states/s, transitions/s)
 //   bench_compose --peak <case> <n>    one composition in a fresh process; prints the peak
 //                                      resident set (VmHWM) and the resident set before it
+//   bench_compose --write <case> <n> <dir>
+//                                      writes the case's parts as <dir>/part1.yaml, ... so
+//                                      that `musel compose` can be timed on the same product
 //
 // The benchmark itself starts the --peak child for each case (a fresh process, so the peak
 // belongs to that one composition and not to earlier, larger cases) and reports its figures
@@ -25,6 +28,7 @@
 #include <vector>
 
 #include "musel/compose/compose.hpp"
+#include "musel/io/model_file.hpp"
 
 extern char** environ;
 
@@ -146,6 +150,17 @@ int peak_main(const std::string& which, std::size_t n) {
   return 0;
 }
 
+int write_main(const std::string& which, std::size_t n, const std::string& dir) {
+  inputs in = make_case(which, n);
+  for (std::size_t i = 0; i < in.parts.size(); ++i) {
+    const std::string file = fmt::format("{}/part{}.yaml", dir, i + 1);
+    write_automaton(in.parts[i], file);
+    std::printf("%s: %zu states, %zu transitions\n", file.c_str(), in.parts[i].num_states(),
+                in.parts[i].num_transitions());
+  }
+  return 0;
+}
+
 struct peak_figures {
   double before_kb = 0, peak_kb = 0, states = 0, transitions = 0;
 };
@@ -231,6 +246,8 @@ BENCHMARK_CAPTURE(bench, self, std::string("self"))
 int main(int argc, char** argv) {
   if (argc == 4 && std::strcmp(argv[1], "--peak") == 0)
     return peak_main(argv[2], std::stoul(argv[3]));
+  if (argc == 5 && std::strcmp(argv[1], "--write") == 0)
+    return write_main(argv[2], std::stoul(argv[3]), argv[4]);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();
