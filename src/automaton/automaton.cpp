@@ -4,18 +4,70 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <functional>
 #include <numeric>
+#include <thread>
 
 #include "musel/error.hpp"
+#include "util/parallel.hpp"
 
 namespace musel {
 
 namespace {
-void check_chi(double value, std::string_view where) {
+// `where` makes the location text, only when the check fails: χ is set once a state by the
+// readers and once a state an evaluation by synthesis, and formatting a name each time cost
+// more than the check.
+template <class Where>
+void check_chi(double value, const Where& where) {
   if (!(value >= -1.0 && value <= 1.0)) {
-    throw model_error(fmt::format("chi {} of {} is outside [-1, 1]", value, where));
+    throw model_error(fmt::format("chi {} of {} is outside [-1, 1]", value, where()));
   }
 }
+// Whether the rows [lo, hi) of p have targets and events in range and events strictly
+// increasing; marks their events in `seen`.
+bool rows_valid(const automaton::parts& p, std::size_t lo, std::size_t hi, std::size_t n,
+                unsigned char* seen) {
+  const std::size_t events = p.events->size();
+  for (std::size_t s = lo; s < hi; ++s) {
+    for (auto i = p.offsets[s]; i < p.offsets[s + 1]; ++i) {
+      const transition& t = p.transitions[i];
+      if (t.target >= n || t.event >= events) return false;
+      if (i > p.offsets[s] && p.transitions[i - 1].event >= t.event) return false;
+      seen[t.event] = 1;
+    }
+  }
+  return true;
+}
+
+// True when p is valid and p.alphabet has its events (then from_parts needs no serial pass);
+// false when it is too small to be worth threads or some row is invalid.
+bool check_rows_parallel(automaton::parts& p, std::size_t n) {
+  constexpr std::size_t min_transitions = std::size_t{1} << 22;
+  const std::size_t threads = std::min<std::size_t>(std::thread::hardware_concurrency(), 8);
+  if (threads < 2 || p.transitions.size() < min_transitions) return false;
+  // Ranges of about equal numbers of transitions.
+  std::vector<std::size_t> bounds(threads + 1, n);
+  bounds[0] = 0;
+  for (std::size_t k = 1; k < threads; ++k) {
+    const std::uint64_t want = p.transitions.size() * k / threads;
+    bounds[k] = static_cast<std::size_t>(
+        std::lower_bound(p.offsets.begin(), p.offsets.end() - 1, want) - p.offsets.begin());
+    bounds[k] = std::max(bounds[k], bounds[k - 1]);
+  }
+  const std::size_t events = p.events->size();
+  std::vector<std::vector<unsigned char>> seen(threads, std::vector<unsigned char>(events, 0));
+  std::vector<unsigned char> ok(threads, 0);
+  std::vector<std::function<void()>> tasks;
+  for (std::size_t k = 0; k < threads; ++k)
+    tasks.emplace_back(
+        [&, k] { ok[k] = rows_valid(p, bounds[k], bounds[k + 1], n, seen[k].data()); });
+  detail::run_parallel(std::move(tasks), threads);
+  if (std::find(ok.begin(), ok.end(), 0) != ok.end()) return false;
+  for (const auto& flags : seen)
+    for (std::size_t e = 0; e < events; ++e) p.alphabet[e] |= flags[e];
+  return true;
+}
+
 }  // namespace
 
 automaton::automaton() : events_(std::make_shared<event_table>()), offsets_(1, 0) {}
@@ -41,7 +93,7 @@ std::size_t automaton::find_transition(state_id s, event_id e) const {
 }
 
 void automaton::set_chi(state_id s, double value) {
-  check_chi(value, fmt::format("state '{}'", state_name(s)));
+  check_chi(value, [&] { return fmt::format("state '{}'", state_name(s)); });
   chi_[s] = value;
 }
 
@@ -51,6 +103,14 @@ void automaton::set_costs(std::vector<double> costs) {
         fmt::format("{} costs given for {} transitions", costs.size(), transitions_.size()));
   }
   costs_ = std::move(costs);
+}
+
+void automaton::swap_costs(std::vector<double>& costs) {
+  if (!costs.empty() && costs.size() != transitions_.size()) {
+    throw model_error(
+        fmt::format("{} costs given for {} transitions", costs.size(), transitions_.size()));
+  }
+  costs_.swap(costs);
 }
 
 void automaton::set_cost(std::size_t transition_index, double cost) {
@@ -118,15 +178,20 @@ automaton automaton::from_parts(parts p) {
     throw model_error("automaton parts: initial state out of range");
   if (!p.events) p.events = std::make_shared<event_table>();
   p.alphabet.resize(p.events->size(), 0);
-  for (state_id s = 0; s < n; ++s) {
-    for (auto i = p.offsets[s]; i < p.offsets[s + 1]; ++i) {
-      const transition& t = p.transitions[i];
-      if (t.target >= n || t.event >= p.events->size())
-        throw model_error("automaton parts: transition out of range");
-      if (i > p.offsets[s] && p.transitions[i - 1].event >= t.event)
-        throw model_error(
-            fmt::format("automaton parts: state {} not sorted or nondeterministic", s));
-      p.alphabet[t.event] = 1;
+  // Large automata (compositions of 10^7 states and 10^8 transitions) are checked on the
+  // machine's cores, each range of rows with its own event flags; a failure is looked for
+  // again in order below, so the error is the first one whatever the threads.
+  if (!check_rows_parallel(p, n)) {
+    for (state_id s = 0; s < n; ++s) {
+      for (auto i = p.offsets[s]; i < p.offsets[s + 1]; ++i) {
+        const transition& t = p.transitions[i];
+        if (t.target >= n || t.event >= p.events->size())
+          throw model_error("automaton parts: transition out of range");
+        if (i > p.offsets[s] && p.transitions[i - 1].event >= t.event)
+          throw model_error(
+              fmt::format("automaton parts: state {} not sorted or nondeterministic", s));
+        p.alphabet[t.event] = 1;
+      }
     }
   }
   automaton a;
@@ -152,7 +217,9 @@ automaton_builder::automaton_builder(event_table_ptr events, std::string name)
 state_id automaton_builder::add_state(std::string name, double chi) {
   if (chi_.size() >= no_state) throw model_error("too many states");
   auto id = static_cast<state_id>(chi_.size());
-  check_chi(chi, name.empty() ? fmt::format("state {}", id) : fmt::format("state '{}'", name));
+  check_chi(chi, [&] {
+    return name.empty() ? fmt::format("state {}", id) : fmt::format("state '{}'", name);
+  });
   chi_.push_back(chi);
   marked_.push_back(-1);
   if (!name.empty()) any_name_ = true;
@@ -189,8 +256,9 @@ void automaton_builder::set_initial(state_id s) {
 }
 
 void automaton_builder::set_chi(state_id s, double chi) {
-  check_chi(chi, names_.at(s).empty() ? fmt::format("state {}", s)
-                                      : fmt::format("state '{}'", names_[s]));
+  check_chi(chi, [&] {
+    return names_.at(s).empty() ? fmt::format("state {}", s) : fmt::format("state '{}'", names_[s]);
+  });
   chi_.at(s) = chi;
 }
 

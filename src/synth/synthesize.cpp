@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <unordered_map>
 
 #include "musel/error.hpp"
+#include "util/hash.hpp"
 #include "util/timer.hpp"
 
 namespace musel {
@@ -240,8 +242,12 @@ class evaluator {
   measure_result run(const flags& en, std::span<const double> warm, measure_options options) {
     const auto& d = dp_;
     const std::size_t n = d.num_states();
-    std::vector<double> c(d.tr.size(), 0.0);
-    std::vector<double> chi(n);
+    // Two cost buffers, swapped with the automaton's: a fresh cost vector an evaluation (80 MB
+    // at 10^6 states) came from mmap every time, and its page faults and zero-fill were part
+    // of the fixed cost of an evaluation (bench/README.md, "synthesis").
+    spare_.resize(d.tr.size());
+    double* c = spare_.data();
+    chi_.resize(n);
     double alpha = 1.0;
     for (state_id s = 0; s < n; ++s) {
       double enabled_mass = 0.0;
@@ -258,7 +264,8 @@ class evaluator {
       const bool scaled = disabled > 0 && d.conv == convention::redistribute && enabled_mass > 0.0;
       const double scale = scaled ? d.total[s] / enabled_mass : 1.0;
       double self = d.conv == convention::selfloop ? disabled_mass : 0.0;
-      for (auto i = d.off[s]; i < d.off[s + 1]; ++i)
+      for (auto i = d.off[s]; i < d.off[s + 1]; ++i) {
+        c[i] = 0.0;  // disabled: contributes nothing
         if (en[i]) {
           c[i] = scaled ? d.cost[i] * scale : d.cost[i];
           if (d.tr[i].target == s) {
@@ -266,24 +273,25 @@ class evaluator {
             c[i] = 0.0;
           }
         }
+      }
       if (self > 0.0) {
         const double keep = 1.0 - self;
         for (auto i = d.off[s]; i < d.off[s + 1]; ++i) c[i] /= keep;
-        chi[s] = d.chi[s] / keep;
+        chi_[s] = d.chi[s] / keep;
       } else {
-        chi[s] = d.chi[s];
+        chi_[s] = d.chi[s];
       }
-      alpha = std::max(alpha, std::abs(chi[s]));
+      alpha = std::max(alpha, std::abs(chi_[s]));
     }
-    eval_.set_costs(std::move(c));
-    for (state_id s = 0; s < n; ++s) eval_.set_chi(s, alpha == 1.0 ? chi[s] : chi[s] / alpha);
-    std::vector<double> guess;
+    eval_.swap_costs(spare_);
+    for (state_id s = 0; s < n; ++s) eval_.set_chi(s, alpha == 1.0 ? chi_[s] : chi_[s] / alpha);
+    guess_.clear();
     if (!warm.empty()) {
-      guess.assign(warm.begin(), warm.end());
+      guess_.assign(warm.begin(), warm.end());
       if (alpha != 1.0)
-        for (double& x : guess) x /= alpha;
+        for (double& x : guess_) x /= alpha;
     }
-    options.warm_start = guess;
+    options.warm_start = guess_;
     options.tolerance /= alpha;
     measure_result r = measure(eval_, options);
     if (alpha != 1.0) {
@@ -297,14 +305,21 @@ class evaluator {
  private:
   const decision_process& dp_;
   automaton eval_;
+  std::vector<double> spare_;  // the costs of the evaluation before last, overwritten next
+  std::vector<double> chi_;    // χ/(1 − d) of the last evaluation
+  std::vector<double> guess_;  // the warm start, scaled by 1/α
 };
 
+// Eight flags a step (a byte at a time was 20 ms of a 10^7-flag policy, once an evaluation).
 std::uint64_t policy_hash(const flags& en) {
-  std::uint64_t h = 1469598103934665603ull;
-  for (unsigned char b : en) {
-    h ^= b;
-    h *= 1099511628211ull;
+  std::uint64_t h = 1469598103934665603ull ^ en.size();
+  std::size_t i = 0;
+  for (; i + 8 <= en.size(); i += 8) {
+    std::uint64_t word = 0;
+    std::memcpy(&word, en.data() + i, 8);
+    h = detail::fmix64(h ^ word) + 0x9e3779b97f4a7c15ull;
   }
+  for (; i < en.size(); ++i) h = detail::fmix64(h ^ en[i]);
   return h;
 }
 

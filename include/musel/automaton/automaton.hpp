@@ -73,6 +73,10 @@ class automaton {
   void set_costs(std::vector<double> costs);
   /// Sets the cost of one transition (creating a zero cost vector first if needed).
   void set_cost(std::size_t transition_index, double cost);
+  /// Exchanges the costs with `costs` (size num_transitions(), or 0 to drop them), which
+  /// receives the previous ones: a caller that rewrites every cost again and again (policy
+  /// evaluation) reuses two buffers instead of allocating one each time.
+  void swap_costs(std::vector<double>& costs);
 
   /// True when states carry names (otherwise state_name() gives the index as text).
   bool has_state_names() const noexcept { return !names_.empty(); }
