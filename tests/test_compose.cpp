@@ -438,6 +438,29 @@ TEST(Compose, LargeProductMatchesInterleavingCount) {
   }
 }
 
+TEST(Compose, NamesOfALargeProductAreBuiltOnAllCoresInStateOrder) {
+  // 400 × 400 named states: past the size from which names are built in parallel ranges.
+  auto t = table_of({{"x", true}, {"y", false}});
+  auto cycle = [&](event_id e, const char* prefix) {
+    automaton_builder b(t);
+    for (int i = 0; i < 400; ++i) b.add_state(fmt::format("{}{}", prefix, i));
+    for (state_id i = 0; i < 400; ++i) b.add_transition(i, e, (i + 1) % 400);
+    b.set_initial(0);
+    return std::move(b).build();
+  };
+  const automaton g1 = cycle(0, "p"), g2 = cycle(1, "q");
+  composition c = compose({&g1, &g2});
+  ASSERT_EQ(c.plant.num_states(), 160000u);
+  ASSERT_TRUE(c.plant.has_state_names());
+  for (state_id s = 0; s < c.plant.num_states(); ++s)
+    ASSERT_EQ(c.plant.state_name(s), fmt::format("p{}|q{}", c.tuple(s)[0], c.tuple(s)[1])) << s;
+  compose_options unnamed;
+  unnamed.name_states = false;
+  composition d = compose({&g1, &g2}, unnamed);
+  EXPECT_FALSE(d.plant.has_state_names());
+  EXPECT_EQ(d.origin, c.origin);  // names change nothing else
+}
+
 TEST(Compose, AStateLimitStopsTheProductAndSaysHowFarItGot) {
   // The 90000-state product of two 300-cycles, limited to 50000 states: the search is
   // breadth-first, so when state 50000 is found the explored ones are those with fewer

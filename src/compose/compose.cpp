@@ -7,11 +7,13 @@
 #include <functional>
 #include <limits>
 #include <string_view>
+#include <thread>
 #include <unordered_map>
 
 #include "musel/error.hpp"
 #include "util/hash.hpp"
 #include "util/memory.hpp"
+#include "util/parallel.hpp"
 
 #ifdef __linux__
 #include <sys/mman.h>
@@ -456,13 +458,26 @@ composition compose(std::span<const automaton* const> parts, const compose_optio
     std::vector<std::vector<std::string>> part_names(n);
     for (std::size_t i = 0; i < n; ++i) part_names[i] = parts[i]->state_names();
     out.names.resize(count);
-    for (std::size_t s = 0; s < count; ++s) {
-      std::string& name = out.names[s];
-      for (std::size_t i = 0; i < n; ++i) {
-        if (i) name += options.separator;
-        name += part_names[i][x.origin[s * n + i]];
+    // Each name is independent of the others: contiguous ranges of states on the machine's
+    // cores (10^7 names were about a tenth of the composition's instructions on one core).
+    auto name_range = [&](std::size_t lo, std::size_t hi) {
+      for (std::size_t s = lo; s < hi; ++s) {
+        std::size_t length = (n - 1) * options.separator.size();
+        for (std::size_t i = 0; i < n; ++i) length += part_names[i][x.origin[s * n + i]].size();
+        std::string& name = out.names[s];
+        name.reserve(length);
+        for (std::size_t i = 0; i < n; ++i) {
+          if (i) name += options.separator;
+          name += part_names[i][x.origin[s * n + i]];
+        }
       }
-    }
+    };
+    const std::size_t threads =
+        count < 100000 ? 1 : std::clamp<std::size_t>(std::thread::hardware_concurrency(), 1, 8);
+    std::vector<std::function<void()>> tasks;
+    for (std::size_t k = 0; k < threads; ++k)
+      tasks.emplace_back([&, k] { name_range(count * k / threads, count * (k + 1) / threads); });
+    detail::run_parallel(std::move(tasks), threads);
   }
 
   out.offsets = std::move(x.offsets);
