@@ -29,3 +29,8 @@ musel_add_bench(bench_binary_plant bench_binary_plant.cpp)
 musel_add_bench(bench_io bench_io.cpp ${PROJECT_SOURCE_DIR}/tests/support/model_yaml_cpp.cpp)
 target_include_directories(bench_io PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(bench_io PRIVATE yaml-cpp)
+# This machine's memory bandwidth (copy, scale, add, triad on 1 and 2 threads): the limit the
+# solver and composition figures are compared with.
+musel_add_bench(bench_stream bench_stream.cpp)
+find_package(Threads REQUIRED)
+target_link_libraries(bench_stream PRIVATE Threads::Threads)
