@@ -578,7 +578,7 @@ TEST(ModelYaml, ReadModelRejectsUnknownExtensionsAndMissingFiles) {
     FAIL();
   } catch (const parse_error& e) {
     EXPECT_EQ(std::string(e.what()),
-              "plant.txt: unknown model format '.txt' (known: .yaml, .yml, .json, .gen)");
+              "plant.txt: unknown model format '.txt' (known: .yaml, .yml, .json, .gen, .mbp)");
   }
   try {
     read_model(data_dir / "does-not-exist.yaml");
@@ -701,7 +701,7 @@ TEST(WriteAutomaton, ByExtension) {
   } catch (const model_error& e) {
     EXPECT_EQ(std::string(e.what()),
               "cannot write '" + (dir / "g.txt").string() +
-                  "': unknown output format '.txt' (known: .yaml, .yml, .json, .gen, .dot)");
+                  "': unknown output format '.txt' (known: .yaml, .yml, .json, .gen, .dot, .mbp)");
   }
   EXPECT_FALSE(fs::exists(dir / "g.txt"));
 }
