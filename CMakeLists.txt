@@ -106,6 +106,8 @@ endif()
 
 if(MUSEL_BUILD_TOOLS)
   find_package(CLI11 REQUIRED)
+  # The live view's page (web/, docs/live-view.md), bundled before tools/ embeds it.
+  add_subdirectory(web)
   add_subdirectory(tools)
 endif()
 if(MUSEL_BUILD_TESTS)
