@@ -1,0 +1,87 @@
+// The fleet table: one row per session, updated in place (only the cells that changed), rows
+// added and removed as sessions open and close.
+import { el, setText, fmtTime } from './dom.js';
+
+const COLUMNS = ['robot', 'state', 'supervisor_state', 'decision', 'enabled', 'last_events',
+  'missions', 'outcomes'];
+
+export class fleet_table {
+  constructor(tbody, summary) {
+    this.tbody = tbody;
+    this.summary = summary;
+    this.rows = new Map(); // session id -> {tr, cells}
+    this.last = null;
+  }
+
+  row(id) {
+    let r = this.rows.get(id);
+    if (r) return r;
+    const cells = {};
+    const tr = el('tr', { 'data-session': id });
+    for (const c of COLUMNS) {
+      cells[c] = el(c === 'robot' ? 'th' : 'td', c === 'robot' ? { scope: 'row', class: c } : { class: c });
+      tr.append(cells[c]);
+    }
+    r = { tr, cells, key: {} };
+    this.rows.set(id, r);
+    return r;
+  }
+
+  render(fleet) {
+    this.last = fleet;
+    const seen = new Set();
+    const sessions = [...fleet.sessions].sort((a, b) => a.id - b.id);
+    let before = this.tbody.firstChild;
+    for (const s of sessions) {
+      seen.add(s.id);
+      const r = this.row(s.id);
+      if (r.tr !== before) this.tbody.insertBefore(r.tr, before);
+      else before = before.nextSibling;
+      this.fill(r, s);
+    }
+    for (const [id, r] of this.rows) {
+      if (!seen.has(id)) {
+        r.tr.remove();
+        this.rows.delete(id);
+      }
+    }
+    setText(this.summary, `${sessions.length} session${sessions.length === 1 ? '' : 's'} at ${fmtTime(fleet.time)}`);
+  }
+
+  fill(r, s) {
+    const c = r.cells;
+    setText(c.robot, s.robot || `session ${s.id}`);
+    setText(c.state, s.state ?? '—');
+    setText(c.supervisor_state, s.supervisor_state === null || s.supervisor_state === undefined ? '—' : String(s.supervisor_state));
+    setText(c.decision, s.decision ?? '—');
+    c.decision.classList.toggle('none', !s.decision);
+    // Enabled, with what the supervisor disables there struck through.
+    const enabledKey = JSON.stringify([s.enabled, s.disabled]);
+    if (r.key.enabled !== enabledKey) {
+      r.key.enabled = enabledKey;
+      c.enabled.replaceChildren(
+        ...(s.enabled || []).map((e) => el('span', { class: e === s.decision ? 'ev chosen' : 'ev', text: e })),
+        ...(s.disabled || []).map((e) => el('del', { class: 'ev', title: 'disabled by the supervisor', text: e })));
+      if (!c.enabled.firstChild) c.enabled.textContent = '—';
+    }
+    const eventsKey = JSON.stringify(s.last_events);
+    if (r.key.events !== eventsKey) {
+      r.key.events = eventsKey;
+      const list = el('ol', { class: 'events' });
+      // Newest first on screen; the API sends newest last.
+      for (const e of [...(s.last_events || [])].reverse()) {
+        list.append(el('li', null, el('span', { class: 'ev', text: e.event }), ' ',
+          el('time', { text: fmtTime(e.time) })));
+      }
+      c.last_events.replaceChildren(list);
+    }
+    setText(c.missions, String(s.missions ?? 0));
+    const outcomesKey = JSON.stringify(s.outcomes);
+    if (r.key.outcomes !== outcomesKey) {
+      r.key.outcomes = outcomesKey;
+      const entries = Object.entries(s.outcomes || {});
+      c.outcomes.replaceChildren(...entries.map(([k, v]) => el('span', { class: 'outcome', 'data-outcome': k, text: `${k} ${v}` })));
+      if (!entries.length) c.outcomes.textContent = '—';
+    }
+  }
+}
