@@ -66,6 +66,12 @@ if(NOT ASIO_INCLUDE_DIR)
   message(FATAL_ERROR "asio.hpp not found: install standalone Asio (Debian: apt-get install libasio-dev, or scripts/setup.sh)")
 endif()
 
+# cpp-httplib (Debian: libcpp-httplib-dev) for the DCM's live view (musel serve --http): a
+# small, well-kept HTTP/1.1 server with a thread pool, SSE through chunked responses and
+# HTTPS over OpenSSL; Debian builds it as a shared library, whose defines pkg-config gives.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
 include(cmake/sources.cmake)
 add_library(musel ${MUSEL_SOURCES})
 add_library(musel::musel ALIAS musel)
@@ -78,7 +84,8 @@ target_include_directories(musel SYSTEM PRIVATE ${ASIO_INCLUDE_DIR})
 target_compile_definitions(musel PRIVATE ASIO_STANDALONE ASIO_NO_DEPRECATED)
 # nlohmann_json is public: the encoders' headers return JSON values (json_fwd.hpp).
 target_link_libraries(musel PUBLIC Threads::Threads nlohmann_json::nlohmann_json
-                            PRIVATE Eigen3::Eigen yaml-cpp fmt::fmt ZLIB::ZLIB OpenSSL::SSL OpenSSL::Crypto)
+                            PRIVATE Eigen3::Eigen yaml-cpp fmt::fmt ZLIB::ZLIB OpenSSL::SSL OpenSSL::Crypto
+                                    PkgConfig::HTTPLIB)
 # OpenMP is optional: with it the solvers use both cores; without, they run on one.
 if(OpenMP_CXX_FOUND)
   target_link_libraries(musel PRIVATE OpenMP::OpenMP_CXX)

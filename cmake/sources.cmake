@@ -42,6 +42,8 @@ set(MUSEL_SOURCES
   src/dcm/auth.cpp
   src/dcm/tls.cpp
   src/dcm/dcm_policy.cpp
+  src/dcm/live.cpp
+  src/dcm/http_view.cpp
 )
 
 # musel::robot, the paper's application: the robot's scenario and mission simulator, mission

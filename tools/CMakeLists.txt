@@ -1,3 +1,18 @@
+# The live view's page, embedded (cmake/embed_assets.cmake): musel::view_assets() in a
+# generated .cpp, rebuilt when the bundle changes. Tests that serve the page link it too.
+set(view_assets_cpp ${CMAKE_CURRENT_BINARY_DIR}/view_assets.cpp)
+add_custom_command(
+  OUTPUT ${view_assets_cpp}
+  COMMAND ${CMAKE_COMMAND} -DVIEW_DIR=${MUSEL_VIEW_DIR} -DOUT=${view_assets_cpp} -P
+          ${PROJECT_SOURCE_DIR}/cmake/embed_assets.cmake
+  DEPENDS ${MUSEL_VIEW_DIR}/index.html ${MUSEL_VIEW_DIR}/app.js ${MUSEL_VIEW_DIR}/app.css
+          musel_view_bundle ${PROJECT_SOURCE_DIR}/cmake/embed_assets.cmake
+  COMMENT "Embedding the live view's page"
+  VERBATIM)
+add_library(musel_view_assets STATIC ${view_assets_cpp})
+target_include_directories(musel_view_assets PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(musel_view_assets PUBLIC musel::musel)
+
 # The musel command line: one file per command group, options -> one library call -> print.
 # Without MUSEL_BUILD_ROBOT it has the toolkit's commands only (no simulate, evaluate, paper,
 # robot).
@@ -15,7 +30,7 @@ add_executable(musel_cli
 )
 set_target_properties(musel_cli PROPERTIES OUTPUT_NAME musel)
 target_compile_options(musel_cli PRIVATE ${MUSEL_WARNINGS})
-target_link_libraries(musel_cli PRIVATE musel::musel CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(musel_cli PRIVATE musel::musel musel_view_assets CLI11::CLI11 nlohmann_json::nlohmann_json
                                         fmt::fmt)
 if(MUSEL_BUILD_ROBOT)
   target_sources(musel_cli PRIVATE cmd_robot.cpp cmd_paper.cpp cmd_testbed.cpp)

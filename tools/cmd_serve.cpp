@@ -14,10 +14,12 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "musel/dcm/client.hpp"
+#include "musel/dcm/http_view.hpp"
 #include "musel/dcm/server.hpp"
 #include "musel/error.hpp"
 #include "musel/io/supervisor_file.hpp"
 #include "musel/synth/supervisor.hpp"
+#include "view_assets.hpp"
 
 namespace musel::cli {
 
@@ -85,6 +87,10 @@ struct serve_args {
   std::optional<std::filesystem::path> tls_cert;
   std::optional<std::filesystem::path> tls_key;
   std::optional<std::filesystem::path> tls_client_ca;
+  // The live view (--http HOST:PORT; docs/live-view.md).
+  std::optional<std::string> http;
+  bool http_operator = false;
+  std::size_t http_max_streams = 128;
   common_options common;
 };
 
@@ -127,6 +133,7 @@ void run_serve(const serve_args& a) {
     config.adapt = std::move(ao);
   }
   if (a.state_dir) config.state_dir = *a.state_dir;
+  config.live = a.http.has_value();
 
   dcm_server_options o;
   o.host = a.host;
@@ -169,11 +176,30 @@ void run_serve(const serve_args& a) {
   }
   const auto signal_log = server_log(a.log_format, "shutdown");
 
+  std::optional<http_view_options> view;
+  if (a.http) {
+    const auto [host, port] = parse_address(*a.http, "--http HOST:PORT");
+    http_view_options v;
+    v.host = host;
+    v.port = port;
+    v.auth = o.auth;
+    v.open_operator = a.http_operator;
+    v.load = o.load;
+    v.assets = view_assets();
+    v.tls = o.tls;
+    v.max_streams = a.http_max_streams;
+    if (!quiet) v.log = server_log(a.log_format, "http");
+    view = std::move(v);
+  } else if (a.http_operator) {
+    throw usage_error("--http-operator needs --http HOST:PORT");
+  }
+
   std::string supervisor_name = config.supervisor_name;
   if (a.check) {
     // Everything start() would do but bind and journal: the model, costs, supervisor,
     // adaptation options, auth file and address were read and checked above or here.
     dcm_server::check(o);
+    if (view) http_view::check(*view);
     config.state_dir.clear();
     dcm checked(std::move(config));
     std::cout << fmt::format(
@@ -193,6 +219,14 @@ void run_serve(const serve_args& a) {
   const bool tls = o.tls.enabled();
   dcm_server server(std::move(config), std::move(o));
   server.start();
+  std::optional<http_view> live;
+  if (view) {
+    live.emplace(server.model(), std::move(*view));
+    live->start();
+  }
+  const std::string view_url =
+      live ? fmt::format("{}://{}:{}/", tls ? "https" : "http", live->host(), live->port())
+           : std::string();
   const std::string name = supervisor_name.empty() ? "none" : supervisor_name;
   if (a.common.json) {
     nlohmann::json j{{"host", server.host()},
@@ -204,7 +238,8 @@ void run_serve(const serve_args& a) {
                      {"convention", to_string(server.model().conv())},
                      {"adapt", server.model().adaptive()},
                      {"tls", tls},
-                     {"generation", server.model().generation()}};
+                     {"generation", server.model().generation()},
+                     {"http", live ? nlohmann::json(view_url) : nlohmann::json(nullptr)}};
     std::cout << j.dump() << std::endl;  // one line, flushed: scripts read the port from it
   } else {
     std::cout << fmt::format(
@@ -217,6 +252,7 @@ void run_serve(const serve_args& a) {
                          ? fmt::format(", adapting, generation {}", server.model().generation())
                          : "")
               << std::endl;
+    if (live) std::cout << "musel serve: live view on " << view_url << std::endl;
   }
 
   const timespec tick{0, 100'000'000};
@@ -225,11 +261,13 @@ void run_serve(const serve_args& a) {
     const int sig = sigtimedwait(&signals, &info, &tick);
     if (sig == SIGINT || sig == SIGTERM) {
       if (!a.common.quiet) signal_log(sig == SIGINT ? "SIGINT: stopping" : "SIGTERM: stopping");
+      if (live) live->stop();
       server.stop();
       break;
     }
     if (server.wait_for(std::chrono::milliseconds(0))) break;  // --sessions reached
   }
+  if (live) live->stop();
   server.stop();
 }
 }  // namespace
@@ -319,6 +357,16 @@ void register_serve(CLI::App& app) {
   cmd->add_option("--state-dir", a->state_dir,
                   "Keep the supervisors loaded (and, with --adapt, the missions and redesigns) "
                   "in DIR/journal, and go on from them at the next start");
+  cmd->add_option("--http", a->http,
+                  "Serve the live view (a web page and JSON API, docs/live-view.md) on HOST:PORT; "
+                  "loopback unless --auth, HTTPS with --tls-cert")
+      ->type_name("HOST:PORT");
+  cmd->add_flag("--http-operator", a->http_operator,
+                "Without --auth: open the live view's operator endpoints (load, pause, "
+                "downloads) to anyone on this machine (the view is on loopback)");
+  add_whole_option(*cmd, "--http-max-streams", a->http_max_streams,
+                   "Live view: open pages (event streams) at most; one more gets 503", 1, 4096)
+      ->capture_default_str();
   add_common_options(*cmd, a->common);
   add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_serve(*a); });

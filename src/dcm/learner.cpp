@@ -315,7 +315,7 @@ void dcm_learner::test_due_and_redesign(std::unique_lock<std::mutex>& lock) {
                        t.drift.against_reference, t.drift.reference_visits});
   }
   due_.clear();
-  if ((moved.empty() && !requested_) || redesign_running_) return;
+  if ((moved.empty() && !requested_) || redesign_running_ || held_) return;
   requested_ = false;
 
   redesign_running_ = true;
@@ -478,7 +478,7 @@ void dcm_learner::worker() {
 #endif
   std::unique_lock lock(m_);
   for (;;) {
-    cv_.wait(lock, [&] { return stopping_ || !due_.empty() || requested_; });
+    cv_.wait(lock, [&] { return stopping_ || !due_.empty() || (requested_ && !held_); });
     if (stopping_) return;
     test_due_and_redesign(lock);
   }
@@ -491,6 +491,20 @@ void dcm_learner::request_redesign() {
     test_due_and_redesign(lock);
   else
     cv_.notify_one();
+}
+
+void dcm_learner::hold(bool held) {
+  std::unique_lock lock(m_);
+  if (held_ == held) return;
+  held_ = held;
+  log(held ? "redesigns held by an operator (the drift tests go on)"
+           : "redesigns resumed by an operator");
+  if (!held && requested_) {
+    if (o_.synchronous)
+      test_due_and_redesign(lock);
+    else
+      cv_.notify_one();
+  }
 }
 
 bool dcm_learner::redesigning() const {
@@ -533,6 +547,7 @@ adaptation_status dcm_learner::status() const {
   s.alpha_spent = alpha_spent_;
   s.tests = tests_;
   s.paused = paused_;
+  s.held = held_;
   s.missions_not_journaled = not_journaled_;
   if (journal_) {
     s.journal = journal_->file().string();

@@ -34,6 +34,8 @@ class dcm_learner {
   bool redesigning() const;
   /// A redesign from the current estimate, drifted or not.
   void request_redesign();
+  /// An operator's pause: no redesign starts while held (the tests go on).
+  void hold(bool held);
 
  private:
   void count(std::uint64_t generation, std::span<const outcome_code> outcomes);
@@ -92,6 +94,7 @@ class dcm_learner {
   double alpha_spent_ = 0.0;
   bool redesign_running_ = false;
   bool requested_ = false;
+  bool held_ = false;
   std::string paused_;
   std::uint64_t not_journaled_ = 0;
   std::vector<std::byte> buffer_;  // a record's payload, reused

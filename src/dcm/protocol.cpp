@@ -394,6 +394,7 @@ dcm_load_result run_load(dcm& d, const dcm_load_options& o, const std::string& n
   } catch (const load_refusal& e) {
     r.code = dcm_error::load_failed;
     r.message = e.message;
+    r.missing = e.message.rfind("no supervisor '", 0) == 0;
     r.log = fmt::format("load of {} refused: {}", what, e.message);
   } catch (const parse_error& e) {
     r.code = dcm_error::load_failed;
@@ -422,6 +423,10 @@ dcm_load_result run_load(dcm& d, const dcm_load_options& o, const std::string& n
 }
 
 }  // namespace
+
+dcm_load_result load_named_supervisor(dcm& d, const dcm_load_options& o, const std::string& name) {
+  return run_load(d, o, name, std::nullopt);
+}
 
 std::string dcm_connection::handle(std::string_view line) {
   auto r = handle_or_defer(line);

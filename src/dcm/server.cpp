@@ -263,6 +263,7 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
     }
     proto->set_load_options(srv.o.load);
     proto->set_idle_timeout(srv.o.idle_timeout);
+    proto->session().set_robot(remote);  // the live view's name until a token names it
     fields more{{"tls", tls.has_value()}};
     if (!client_cert.empty()) more.push_back({"client_certificate", client_cert});
     srv.log(
@@ -345,12 +346,14 @@ struct dcm_server::impl::connection : std::enable_shared_from_this<connection> {
             return;
           }
           queue(std::get<std::string>(handled));
-          if (!known && proto->principal())
+          if (!known && proto->principal()) {
+            proto->session().set_robot(proto->principal()->name);
             srv.log("info", "hello", id(), remote,
                     fmt::format("session {} is {} '{}'", id(), to_string(proto->principal()->role),
                                 proto->principal()->name),
                     {{"name", proto->principal()->name},
                      {"role", std::string(to_string(proto->principal()->role))}});
+          }
           if (proto->refused()) {
             refused = true;
             srv.log("warning", "unauthorized", id(), remote,

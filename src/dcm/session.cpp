@@ -158,6 +158,7 @@ dcm::dcm(dcm_server_config config)
       policy = *f;
     }
   }
+  if (config.live) live_ = std::make_unique<dcm_live>(plant_, started_);
   auto first = compile(std::move(config.initial_supervisor), std::move(config.supervisor_name));
   std::const_pointer_cast<dcm_supervisor>(first)->generation = generation_ = 1;
   current_ = std::move(first);
@@ -196,6 +197,21 @@ void dcm::replay_load(std::span<const std::byte> payload) {
 adaptation_status dcm::adaptation() const {
   if (!learner_) throw model_error("this DCM does not adapt (start it with --adapt)");
   return learner_->status();
+}
+
+void dcm::hold_adaptation(bool held) {
+  if (!learner_) throw model_error("this DCM does not adapt (start it with --adapt)");
+  learner_->hold(held);
+}
+
+dcm_supervisor_info dcm::supervisor_in_force() const {
+  auto c = current();
+  dcm_supervisor_info r{c->name, c->generation, std::nullopt};
+  if (c->k == dcm_supervisor::kind::feedback)
+    r.sup = state_feedback{std::vector<bool>(c->enabled.begin(), c->enabled.end())};
+  else if (c->k == dcm_supervisor::kind::automaton)
+    r.sup = c->sup;
+  return r;
 }
 
 void dcm::redesign() {
@@ -385,6 +401,19 @@ dcm_session::dcm_session(dcm& d)
   enter(d.plant_.initial(),
         sup_->k == dcm_supervisor::kind::automaton ? sup_->sup.initial() : no_state);
   last_.decision = choose();  // as reset(0) would, uncounted: nobody asked yet
+  if (d.live_) {
+    live_ = d.live_->open(id_);
+    publish_live(std::nullopt);
+  }
+}
+
+void dcm_session::publish_live(std::optional<std::size_t> transition) {
+  dcm_.live_->update(*live_, plant_state_, supervisor_state(), enabled_, last_.decision,
+                     sup_->generation, transition);
+}
+
+void dcm_session::set_robot(std::string name) {
+  if (live_) dcm_.live_->set_robot(*live_, std::move(name));
 }
 
 dcm_session::~dcm_session() {
@@ -393,10 +422,15 @@ dcm_session::~dcm_session() {
   } catch (...) {
     // A destructor may not throw; the learner logs its own failures.
   }
+  if (live_) dcm_.live_->close(live_);
   dcm_.sessions_open_.fetch_sub(1, std::memory_order_relaxed);
 }
 
 void dcm_session::end_mission() {
+  if (live_ && mission_events_ > 0)
+    dcm_.live_->mission_ended(*live_, sup_->generation, sup_->name, mission_performance_);
+  mission_events_ = 0;
+  mission_performance_ = 0.0;
   if (!dcm_.learner_ || mission_.empty()) return;
   dcm_.learner_->commit(sup_->generation, mission_);
   mission_.clear();
@@ -550,7 +584,8 @@ const dcm_outcome& dcm_session::refuse(dcm_error code, std::string message) {
   return fail(code, std::move(message));
 }
 
-const dcm_outcome& dcm_session::succeed(std::optional<event_id> event) {
+const dcm_outcome& dcm_session::succeed(std::optional<event_id> event,
+                                        std::optional<std::size_t> transition) {
   last_.error = dcm_error::none;
   last_.message.clear();
   last_.event = event;
@@ -561,6 +596,7 @@ const dcm_outcome& dcm_session::succeed(std::optional<event_id> event) {
     dcm_.decisions_.fetch_add(1, std::memory_order_relaxed);
     dcm_.decided_[*last_.decision].fetch_add(1, std::memory_order_relaxed);
   }
+  if (live_) publish_live(transition);
   return last_;
 }
 
@@ -596,6 +632,7 @@ const dcm_outcome& dcm_session::report(std::string_view event,
   // Adaptive: an event the model does not allow here is a visit that left by no transition.
   auto unmodelled = [&] {
     if (learning) mission_.push_back(static_cast<outcome_code>(g.num_transitions() + plant_state_));
+    if (live_) dcm_.live_->unmodelled(plant_state_, event.substr(0, 64));
   };
   if (!found || !dcm_.in_plant_[*found]) {
     unmodelled();
@@ -644,7 +681,11 @@ const dcm_outcome& dcm_session::report(std::string_view event,
   enter(g.transitions()[t].target, next_sup);
   ++counts_.events;
   dcm_.events_.fetch_add(1, std::memory_order_relaxed);
-  return succeed(e);
+  if (live_) {
+    ++mission_events_;
+    mission_performance_ += g.chi(plant_state_);
+  }
+  return succeed(e, t);
 }
 
 const dcm_outcome& dcm_session::decide(std::span<const std::string_view> offered) {

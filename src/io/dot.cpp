@@ -73,6 +73,7 @@ std::string to_dot(const automaton& g, const dot_options& options) {
     const double chi = g.chi(s);
     if (chi != 0.0) label += fmt::format("\nchi={}", chi);
     std::string attrs = fmt::format("label={}", quote(label));
+    if (options.element_ids) attrs += fmt::format(", id=\"s-{}\"", s);
     if (g.marked(s)) attrs += ", shape=doublecircle";
     if (chi > 0.0)
       attrs += ", color=blue, fillcolor=\"#dbe8ff\", style=filled";
@@ -90,6 +91,7 @@ std::string to_dot(const automaton& g, const dot_options& options) {
       if (controllable) label += '!';
       if (costs) label += fmt::format(" / {}", g.costs()[i]);
       std::string attrs = fmt::format("label={}", quote(label));
+      if (options.element_ids) attrs += fmt::format(", id=\"t-{}-{}\"", s, t.event);
       const bool dashed = !options.dashed.empty() && options.dashed[i];
       if (dashed && controllable)
         attrs += ", style=\"dashed,bold\", color=gray, fontcolor=gray";

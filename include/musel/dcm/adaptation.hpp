@@ -102,6 +102,8 @@ struct adaptation_status {
   std::uint64_t tests = 0;
   /// "" while learning; else why it is paused (the journal cannot be written).
   std::string paused;
+  /// An operator holds the redesigns (dcm::hold_adaptation): none starts meanwhile.
+  bool held = false;
   std::uint64_t missions_not_journaled = 0;
   /// The journal: its file ("" without --state-dir), records and bytes, and what the start
   /// replayed.

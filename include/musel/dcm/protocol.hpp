@@ -49,7 +49,13 @@ struct dcm_load_result {
   std::string log;      ///< for the server's log: what was loaded, or the full located error
   nlohmann::ordered_json id;
   bool has_id = false;
+  bool missing = false;  ///< the named file is not in the supervisors folder
 };
+
+/// Loads the supervisor file `name` of `o.folder` into `d` as a `load` request by name does
+/// (the same checks: plain name, inside the folder, a regular file within the size cap; the
+/// same messages). Never throws for a bad file: the result says what went wrong.
+dcm_load_result load_named_supervisor(dcm& d, const dcm_load_options& o, const std::string& name);
 
 /// One connection: its session and the translation of requests and replies. A malformed or
 /// refused request gets an error reply and changes nothing; the connection stays usable.

@@ -20,6 +20,7 @@
 #include "musel/automaton/automaton.hpp"
 #include "musel/dcm/adaptation.hpp"
 #include "musel/dcm/link.hpp"
+#include "musel/dcm/live.hpp"
 #include "musel/synth/supervisor.hpp"
 
 namespace musel {
@@ -89,6 +90,17 @@ struct dcm_server_config {
   /// loaded, which is in force again after a restart with its generation; adapting, also the
   /// missions and redesigns (when adapt's own state_dir is empty, it is this one).
   std::filesystem::path state_dir;
+  /// Keep the picture the live view reads (dcm::live(), musel/dcm/live.hpp; musel serve
+  /// --http). Off: sessions keep nothing of it.
+  bool live = false;
+};
+
+/// The supervisor in force, as data: its name, generation and the supervisor itself (none:
+/// the open plant).
+struct dcm_supervisor_info {
+  std::string name;
+  std::uint64_t generation = 0;
+  std::optional<supervisor> sup;
 };
 
 /// Counts of one session, or summed over every session of a DCM.
@@ -174,6 +186,13 @@ class dcm {
 
   /// Whether it was built with `adapt`, and what it has learned (model_error if not adaptive).
   bool adaptive() const noexcept { return learner_ != nullptr; }
+  /// Holds redesigns (an operator's pause; the drift tests go on and missions are counted)
+  /// or lets them run again. model_error if not adaptive.
+  void hold_adaptation(bool held);
+  /// The live view's picture (dcm_server_config::live), or null.
+  const dcm_live* live() const noexcept { return live_.get(); }
+  /// The supervisor in force, copied.
+  dcm_supervisor_info supervisor_in_force() const;
   adaptation_status adaptation() const;
   /// Redesigns from what has been learned so far, whatever the drift tests say (an operator's
   /// choice, and benchmarks): on the worker thread, or before returning when synchronous.
@@ -215,6 +234,7 @@ class dcm {
   std::atomic<std::uint64_t> resets_{0};
   std::unique_ptr<std::atomic<std::uint64_t>[]> decided_;  // per event of the table
   std::unique_ptr<journal> journal_;              // not adapting: the loads, with state_dir
+  std::unique_ptr<dcm_live> live_;                // with config.live
   std::unique_ptr<detail::dcm_learner> learner_;  // last: stopped before the rest goes
   void replay_load(std::span<const std::byte> payload);
 };
@@ -279,6 +299,8 @@ class dcm_session {
   /// The last outcome with the current state, as a dcm_link returns it.
   dcm_reply reply() const;
   dcm_session_stats stats() const;
+  /// Who the live view shows this session as (its token's holder, or the robot's address).
+  void set_robot(std::string name);
 
  private:
   bool resolve_offer(std::span<const std::string_view> offered);
@@ -286,7 +308,9 @@ class dcm_session {
   void refresh_enabled();
   std::optional<event_id> choose();
   const dcm_outcome& fail(dcm_error code, std::string message);
-  const dcm_outcome& succeed(std::optional<event_id> event);
+  const dcm_outcome& succeed(std::optional<event_id> event,
+                             std::optional<std::size_t> transition = std::nullopt);
+  void publish_live(std::optional<std::size_t> transition);
 
   dcm& dcm_;
   std::uint64_t id_;
@@ -295,14 +319,17 @@ class dcm_session {
   state_id sup_state_ = no_state;
   std::mt19937_64 rng_;
   dcm_outcome last_;
-  std::vector<event_id> enabled_;           // at the current state
-  std::vector<std::size_t> enabled_index_;  // their plant transitions
-  std::vector<event_id> offer_;             // scratch: the resolved offer
-  std::vector<event_id> candidates_;        // scratch: enabled ∩ offer
-  std::vector<double> weights_;             // scratch: costs of the candidates
-  dcm_counts counts_;                       // `decided` stays empty; see decided_
-  std::vector<std::uint64_t> decided_;      // per event of the table
-  std::vector<outcome_code> mission_;       // adaptive dcm: the outcomes since the last reset
+  std::vector<event_id> enabled_;            // at the current state
+  std::vector<std::size_t> enabled_index_;   // their plant transitions
+  std::vector<event_id> offer_;              // scratch: the resolved offer
+  std::vector<event_id> candidates_;         // scratch: enabled ∩ offer
+  std::vector<double> weights_;              // scratch: costs of the candidates
+  dcm_counts counts_;                        // `decided` stays empty; see decided_
+  std::vector<std::uint64_t> decided_;       // per event of the table
+  std::vector<outcome_code> mission_;        // adaptive dcm: the outcomes since the last reset
+  std::shared_ptr<detail::live_slot> live_;  // live dcm: this session's picture
+  std::uint64_t mission_events_ = 0;         // live dcm: events accepted since the last reset
+  double mission_performance_ = 0.0;         // live dcm: their Σ χ
   void end_mission();
 };
 

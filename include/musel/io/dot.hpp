@@ -13,6 +13,9 @@ struct dot_options {
   /// indices into g.transitions(); empty for none.
   std::vector<bool> dashed;
   bool show_costs = true;
+  /// Give every node the id `s-<state id>` and every edge `t-<source id>-<event id>`, which
+  /// Graphviz keeps as the ids of their SVG groups (the live view highlights by them).
+  bool element_ids = false;
 };
 
 /// DOT text: good marked states (χ > 0) blue, bad ones (χ < 0) red, marked states doubled,
