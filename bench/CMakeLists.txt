@@ -24,3 +24,8 @@ if(TARGET musel_robot)
   target_include_directories(bench_testbed PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(bench_testbed PRIVATE musel::robot OpenSSL::SSL OpenSSL::Crypto)
 endif()
+# 50 robots' round trips without and with the live view and 10 open pages, and 100 streams for
+# a minute (bench/README.md, "live view").
+musel_add_bench(bench_http_view bench_http_view.cpp)
+target_link_libraries(bench_http_view PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_http_view PRIVATE MUSEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -21,6 +21,7 @@
 #include "musel/dcm/server.hpp"
 #include "musel/io/supervisor_file.hpp"
 #include "musel/measure/measure.hpp"
+#include "musel/synth/synthesize.hpp"
 #include "support/fixtures.hpp"
 #include "support/models.hpp"
 
@@ -484,6 +485,97 @@ TEST(HttpView, WithAuthEveryApiRequestNeedsATokenAndTheOperatorEndpointsAnOperat
   ASSERT_EQ(fleet.j["sessions"].size(), 1u);
   EXPECT_EQ(fleet.j["sessions"][0]["robot"], "robot-1");
   a.close();
+}
+
+// The gamble world of test_adapt.cpp: home --go_risky/go_safe--> risky (win +1 / lose -1) or
+// safe (calm +0.3), back home. Designed for a win 72 % of the time; the world wins 27 %.
+automaton gamble(double win_cost) {
+  auto events = std::make_shared<event_table>();
+  const event_id risky_e = events->add("go_risky", true), safe_e = events->add("go_safe", true);
+  const event_id win = events->add("win", false), lose = events->add("lose", false);
+  const event_id calm = events->add("calm", false), back = events->add("back", false);
+  automaton_builder b(events, "gamble");
+  const state_id home = b.add_state("home"), risky = b.add_state("risky"),
+                 safe = b.add_state("safe"), good = b.add_state("good", 1.0),
+                 bad = b.add_state("bad", -1.0), fine = b.add_state("fine", 0.3);
+  b.set_initial(home);
+  b.add_transition(home, risky_e, risky, 0.45);
+  b.add_transition(home, safe_e, safe, 0.45);
+  b.add_transition(risky, win, good, win_cost);
+  b.add_transition(risky, lose, bad, 0.9 - win_cost);
+  b.add_transition(safe, calm, fine, 0.9);
+  for (state_id q : {good, bad, fine}) b.add_transition(q, back, home, 0.9);
+  return std::move(b).build();
+}
+
+TEST(HttpView, AdaptationShowsTheRedesignWithItsReasonAndTheOperatorHoldsRedesigns) {
+  dcm_server_config c;
+  c.plant = gamble(0.72);
+  c.initial_supervisor = synthesize(c.plant).policy;
+  c.supervisor_name = "S*";
+  adaptation_options o;
+  o.window = 200;
+  o.theta = 0.1;
+  o.drift = {.epsilon = 0.05, .delta = 0.05, .min_visits = 100, .tests_per_window = 10};
+  o.synchronous = true;
+  c.adapt = o;
+  c.live = true;
+  dcm d(std::move(c));
+  http_view view(d, {.open_operator = true});
+  view.start();
+  httplib::Client client("127.0.0.1", view.port());
+  std::mt19937_64 world(5);
+  std::bernoulli_distribution win(0.27);
+  {
+    session_link link(d);
+    for (std::uint64_t m = 0; m < 600 && d.generation() == 1; ++m) {
+      dcm_reply r = link.reset(m);
+      r = link.report(*r.decision);
+      r = link.report(r.state_name == "risky" ? (win(world) ? "win" : "lose") : "calm");
+      r = link.report("back");
+    }
+    link.reset(1000);  // ends the last mission
+  }
+  ASSERT_EQ(d.generation(), 2u) << "no redesign in 600 missions";
+  const get_result a = call(client, "GET", "/api/adaptation");
+  ASSERT_EQ(a.status, 200) << a.body;
+  EXPECT_EQ(a.j["enabled"], true);
+  EXPECT_EQ(a.j["paused"], false);
+  ASSERT_EQ(a.j["redesigns"].size(), 1u);
+  const json& r = a.j["redesigns"][0];
+  const redesign_record& rec = d.adaptation().redesigns[0];
+  EXPECT_EQ(r["generation"], 2);
+  EXPECT_EQ(r["mission"], rec.mission);
+  EXPECT_EQ(r["ok"], true);
+  ASSERT_FALSE(rec.moved.empty());
+  EXPECT_NE(r["reason"].get<std::string>().find(
+                fmt::format("'{}' moved", d.plant().state_name(rec.moved[0].state))),
+            std::string::npos)
+      << r["reason"];
+  EXPECT_GE(r["time"].get<double>(), -1.0);  // within the run, to the second of its UTC stamp
+  EXPECT_LE(r["time"].get<double>(), d.live()->seconds() + 1.0);
+  EXPECT_FALSE(a.j["states"].empty());
+  // Two generations of performance, the missions split between them.
+  const get_result p = call(client, "GET", "/api/performance");
+  ASSERT_EQ(p.j["generations"].size(), 2u);
+  EXPECT_EQ(p.j["generations"][0]["missions"].get<std::uint64_t>() +
+                p.j["generations"][1]["missions"].get<std::uint64_t>(),
+            p.j["missions"].get<std::uint64_t>());
+  EXPECT_EQ(p.j["generations"][0]["missions"], rec.mission);
+  // Held: a requested redesign waits; resumed, it runs.
+  ASSERT_EQ(call(client, "POST", "/api/operator/adaptation", {}, R"({"paused":true})").status, 200);
+  EXPECT_EQ(call(client, "GET", "/api/adaptation").j["paused"], true);
+  d.redesign();
+  EXPECT_EQ(d.adaptation().redesigns.size(), 1u);
+  ASSERT_EQ(call(client, "POST", "/api/operator/adaptation", {}, R"({"paused":false})").status,
+            200);
+  EXPECT_EQ(d.adaptation().redesigns.size(), 2u);
+  const get_result b = call(client, "GET", "/api/adaptation");
+  EXPECT_EQ(b.j["paused"], false);
+  EXPECT_EQ(b.j["redesigns"][1]["reason"], "requested");
+  // An adaptive DCM loads nothing.
+  EXPECT_EQ(call(client, "POST", "/api/operator/load", {}, R"({"name":"x.json"})").status, 409);
+  view.stop();
 }
 
 std::string refusal(const http_view_options& o) {

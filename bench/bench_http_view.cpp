@@ -1,0 +1,218 @@
+// The live view must not slow the robots (issue 14; bench/README.md, "live view"): robots run
+// missions on the robot plant over TCP, an event round trip every millisecond each, for a few
+// seconds, once without the view (dcm_server_config::live off, no HTTP server) and once with
+// it and `pages` open pages: each reads the stream and fetches what an update says changed
+// (identification, performance, supervisor), as the page does. Counters: round-trip p50 and
+// p99 (ms), round trips, pages' updates per second each, and with the view the server's
+// threads, descriptors and RSS (KiB) before the pages opened and after they closed.
+#include <benchmark/benchmark.h>
+#include <dirent.h>
+#include <httplib.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <thread>
+#include <vector>
+
+#include "musel/dcm/client.hpp"
+#include "musel/dcm/http_view.hpp"
+#include "musel/dcm/server.hpp"
+#include "musel/io/model_file.hpp"
+
+namespace {
+
+using namespace musel;
+using clock_type = std::chrono::steady_clock;
+
+automaton robot_plant() {
+  automaton g = build_plant(read_model(MUSEL_SOURCE_DIR "/examples/robot/plant.yaml"));
+  apply_costs(g, read_costs_csv(MUSEL_SOURCE_DIR "/examples/robot/costs.csv"));
+  return g;
+}
+
+std::size_t entries(const char* dir) {
+  std::size_t n = 0;
+  if (DIR* d = opendir(dir)) {
+    while (readdir(d)) ++n;
+    closedir(d);
+  }
+  return n;
+}
+
+std::size_t rss_kib() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::stoul(line.substr(6));
+  return 0;
+}
+
+double percentile(std::vector<double>& v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1,
+                    static_cast<std::size_t>(p * static_cast<double>(v.size() - 1) + 0.5))];
+}
+
+struct run_result {
+  std::vector<double> round_trips_ms;
+  double updates_per_second = 0.0;  // per page
+  std::uint64_t refused = 0;
+  std::size_t threads0 = 0, threads1 = 0, fds0 = 0, fds1 = 0, rss0 = 0, rss1 = 0;
+};
+
+run_result run(std::size_t robots, std::size_t pages, double seconds, bool view_on) {
+  dcm_server_config c;
+  c.plant = robot_plant();
+  c.live = view_on;
+  auto d = std::make_shared<dcm>(std::move(c));
+  dcm_server_options so;
+  so.max_sessions_per_peer = 0;
+  dcm_server srv(d, so);
+  srv.start();
+  std::optional<http_view> view;
+  if (view_on) {
+    view.emplace(*d, http_view_options{.max_streams = std::max<std::size_t>(pages, 1) + 4});
+    view->start();
+  }
+  const automaton& g = d->plant();
+  run_result r;
+  std::mutex m;
+  std::atomic<bool> stop{false}, measuring{false};
+  std::atomic<std::size_t> ready{0};
+  std::atomic<std::uint64_t> refused{0};
+  std::vector<std::thread> fleet;
+  for (std::size_t i = 0; i < robots; ++i)
+    fleet.emplace_back([&, i] {
+      std::vector<double> mine;
+      std::mt19937_64 rng(i + 1);
+      tcp_link link("127.0.0.1", srv.port());
+      dcm_reply reply = link.reset(i);
+      ++ready;
+      for (int k = 0; !stop; ++k) {
+        std::string event;
+        if (reply.decision) {
+          event = *reply.decision;
+        } else {
+          std::vector<event_id> unc;
+          for (const transition& t : g.out(static_cast<state_id>(reply.plant_state)))
+            if (!g.events().controllable(t.event)) unc.push_back(t.event);
+          if (unc.empty() || k % 30 == 29) {
+            reply = link.reset(rng());
+            continue;
+          }
+          event = g.events().name(unc[rng() % unc.size()]);
+        }
+        const auto t0 = clock_type::now();
+        reply = link.report(event);
+        const auto t1 = clock_type::now();
+        if (!reply.ok) ++refused;
+        if (measuring) mine.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+      link.close();
+      std::lock_guard lock(m);
+      r.round_trips_ms.insert(r.round_trips_ms.end(), mine.begin(), mine.end());
+    });
+  while (ready < robots) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  if (view) {
+    r.threads0 = entries("/proc/self/task");
+    r.fds0 = entries("/proc/self/fd");
+    r.rss0 = rss_kib();
+  }
+  std::atomic<bool> close_pages{false};
+  std::atomic<std::uint64_t> updates{0};
+  std::vector<std::thread> readers;
+  for (std::size_t p = 0; view && p < pages; ++p)
+    readers.emplace_back([&] {
+      httplib::Client stream("127.0.0.1", view->port());
+      httplib::Client fetch("127.0.0.1", view->port());
+      stream.set_read_timeout(30, 0);
+      std::string buffer;
+      stream.Get("/api/stream", [&](const char* data, std::size_t n) {
+        buffer.append(data, n);
+        for (std::size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
+          const std::string block = buffer.substr(0, end);
+          buffer.erase(0, end + 2);
+          const auto at = block.find("data: ");
+          if (at == std::string::npos) continue;
+          if (measuring) ++updates;
+          const auto j = nlohmann::json::parse(block.substr(at + 6), nullptr, false);
+          if (!j.is_object()) continue;
+          for (const auto& what : j["changed"]) {
+            const std::string w = what.get<std::string>();
+            if (w == "identification" || w == "performance" || w == "supervisor")
+              fetch.Get(("/api/" + w).c_str());
+          }
+        }
+        return !close_pages.load();
+      });
+    });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // pages open, robots settle
+  measuring = true;
+  const auto m0 = clock_type::now();
+  std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+  measuring = false;
+  const double measured = std::chrono::duration<double>(clock_type::now() - m0).count();
+  close_pages = true;
+  for (std::thread& t : readers) t.join();
+  if (view) {
+    for (int k = 0; k < 500 && view->streams() > 0; ++k)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    r.threads1 = entries("/proc/self/task");
+    r.fds1 = entries("/proc/self/fd");
+    r.rss1 = rss_kib();
+  }
+  stop = true;
+  for (std::thread& t : fleet) t.join();
+  if (view) view->stop();
+  srv.stop();
+  r.refused = refused;
+  r.updates_per_second =
+      pages ? static_cast<double>(updates) / static_cast<double>(pages) / measured : 0;
+  return r;
+}
+
+void BM_robots_with_live_view(benchmark::State& state) {
+  const auto robots = static_cast<std::size_t>(state.range(0));
+  const auto pages = static_cast<std::size_t>(state.range(1));
+  const bool view = state.range(2) != 0;
+  const double seconds = static_cast<double>(state.range(3));
+  for (auto _ : state) {
+    run_result r = run(robots, pages, seconds, view);
+    state.counters["round_trips"] = static_cast<double>(r.round_trips_ms.size());
+    state.counters["p50_ms"] = percentile(r.round_trips_ms, 0.50);
+    state.counters["p99_ms"] = percentile(r.round_trips_ms, 0.99);
+    state.counters["refused"] = static_cast<double>(r.refused);
+    if (view) {
+      state.counters["updates_per_s"] = r.updates_per_second;
+      state.counters["threads"] = static_cast<double>(r.threads0);
+      state.counters["threads_after"] = static_cast<double>(r.threads1);
+      state.counters["fds"] = static_cast<double>(r.fds0);
+      state.counters["fds_after"] = static_cast<double>(r.fds1);
+      state.counters["rss_kib"] = static_cast<double>(r.rss0);
+      state.counters["rss_after_kib"] = static_cast<double>(r.rss1);
+    }
+  }
+}
+// robots, pages, view, seconds: without and with the view, alternating, then the minute of
+// 100 streams.
+BENCHMARK(BM_robots_with_live_view)
+    ->Args({50, 0, 0, 10})
+    ->Args({50, 10, 1, 10})
+    ->Args({50, 0, 0, 10})
+    ->Args({50, 10, 1, 10})
+    ->Args({50, 100, 1, 60})
+    ->ArgNames({"robots", "pages", "view", "seconds"})
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
