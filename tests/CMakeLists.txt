@@ -150,3 +150,17 @@ if(TARGET musel_cli AND MUSEL_BUILD_ROBOT)
                    ${CMAKE_CURRENT_BINARY_DIR}/loopback-scratch)
   set_tests_properties(loopback_serve_and_robot PROPERTIES TIMEOUT 180)
 endif()
+
+# The live view in headless Chromium (web/test/, docs/live-view.md): musel serve --http with two
+# simulated robots, the page checked against the DCM's answers; skipped without Chromium
+# (exit 77), failed under CI.
+if(TARGET musel_cli AND TARGET musel_view_bundle)
+  add_test(NAME web_live_view
+           COMMAND ${MUSEL_NODE} ${PROJECT_SOURCE_DIR}/web/test/live_view.test.mjs
+                   --musel $<TARGET_FILE:musel_cli> --source ${PROJECT_SOURCE_DIR}
+                   --modules ${MUSEL_VIEW_NODE_MODULES} --out ${CMAKE_CURRENT_BINARY_DIR}/web-live-view)
+  set_tests_properties(web_live_view PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()
+if(TARGET musel_view_bundle)
+  add_test(NAME web_sse_parser COMMAND ${MUSEL_NODE} ${PROJECT_SOURCE_DIR}/web/test/sse.test.mjs)
+endif()

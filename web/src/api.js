@@ -84,16 +84,22 @@ export class sse_parser {
     this.onEvent = onEvent;
     this.onBeat = onBeat || (() => {});
     this.buffer = '';
+    this.afterCR = false;
     this.name = '';
     this.data = [];
   }
 
   push(text) {
+    if (!text) return;
+    // A CRLF may be cut between two chunks: the LF after a line that ended in CR is skipped.
+    if (this.afterCR && text.startsWith('\n')) text = text.slice(1);
+    this.afterCR = false;
     this.buffer += text;
     let nl;
     while ((nl = this.buffer.search(/\r\n|\r|\n/)) >= 0) {
       const len = this.buffer.startsWith('\r\n', nl) ? 2 : 1;
       const line = this.buffer.slice(0, nl);
+      this.afterCR = len === 1 && this.buffer[nl] === '\r' && nl + 1 === this.buffer.length;
       this.buffer = this.buffer.slice(nl + len);
       this.line(line);
     }
