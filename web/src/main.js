@@ -15,14 +15,14 @@ const streamState = document.getElementById('stream-state');
 const fleet = new fleet_table(document.querySelector('#fleet tbody'), document.getElementById('fleet-summary'));
 const graph = new plant_graph(document.getElementById('plant'), document.getElementById('plant-legend'));
 const identification = new identification_panel();
-const performance = new performance_panel();
+const perfPanel = new performance_panel();
 const adaptation = new adaptation_panel();
 const arena = new arena_view();
 
 // What the page holds of the API, and counts the tests and the benchmark read.
 const state = { fleet: null, plant: null, supervisor: null, identification: null, performance: null,
   adaptation: null, arena: null };
-const stats = { updates: 0, renders: 0, lastSeq: null, refused: [] };
+const stats = { updates: 0, renders: 0, renderMs: 0, renderMsMax: 0, lastSeq: null, refused: [] };
 
 function missionsDone() {
   return state.fleet ? state.fleet.sessions.reduce((n, s) => n + (s.missions || 0), 0) : 0;
@@ -30,9 +30,13 @@ function missionsDone() {
 
 const renderers = {
   fleet: () => {
+    const t0 = performance.now();
     fleet.render(state.fleet);
     graph.highlight(state.fleet);
+    const ms = performance.now() - t0;
     stats.renders++;
+    stats.renderMs += ms;
+    stats.renderMsMax = Math.max(stats.renderMsMax, ms);
   },
   supervisor: () => {
     const s = state.supervisor;
@@ -42,7 +46,7 @@ const renderers = {
     graph.dash(s.disabled || []);
   },
   identification: () => identification.render(state.identification),
-  performance: () => performance.render(state.performance, state.adaptation ? state.adaptation.redesigns : []),
+  performance: () => perfPanel.render(state.performance, state.adaptation ? state.adaptation.redesigns : []),
   adaptation: () => {
     adaptation.render(state.adaptation, Math.max(missionsDone(), ...perfMissions()));
     if (state.performance) renderers.performance();
@@ -146,5 +150,5 @@ async function start() {
 
 new operator_panel(start);
 // For the browser tests and the benchmark: the charts' data, the counts, the state held.
-window.musel = { state, stats, charts: { identification: identification.chart, performance: performance.chart } };
+window.musel = { state, stats, charts: { identification: identification.chart, performance: perfPanel.chart } };
 start();
