@@ -200,6 +200,38 @@ void BM_robots_with_live_view(benchmark::State& state) {
     }
   }
 }
+// What the live picture costs a request, without sockets: one session in process walking the
+// robot plant (the decision, else the first uncontrollable event; a reset every 30 events),
+// without (live:0) and with (live:1) dcm_server_config::live.
+void BM_session_event_in_process(benchmark::State& state) {
+  dcm_server_config c;
+  c.plant = robot_plant();
+  c.live = state.range(0) != 0;
+  dcm d(std::move(c));
+  const automaton& g = d.plant();
+  session_link link(d);
+  dcm_reply r = link.reset(1);
+  std::uint64_t k = 0;
+  for (auto _ : state) {
+    std::string_view event;
+    if (r.decision) {
+      event = *r.decision;
+    } else {
+      for (const transition& t : g.out(static_cast<state_id>(r.plant_state)))
+        if (!g.events().controllable(t.event)) {
+          event = g.events().name(t.event);
+          break;
+        }
+    }
+    if (event.empty() || ++k % 30 == 0)
+      r = link.reset(k);
+    else
+      r = link.report(event);
+    benchmark::DoNotOptimize(r);
+  }
+}
+BENCHMARK(BM_session_event_in_process)->Arg(0)->Arg(1)->ArgName("live");
+
 // robots, pages, view, seconds: without and with the view, alternating, then the minute of
 // 100 streams.
 BENCHMARK(BM_robots_with_live_view)

@@ -178,7 +178,13 @@ void run_serve(const serve_args& a) {
 
   std::optional<http_view_options> view;
   if (a.http) {
-    const auto [host, port] = parse_address(*a.http, "--http HOST:PORT");
+    // Port 0 (a free port, printed) is allowed here, unlike a robot's --connect.
+    const std::string& text = *a.http;
+    const bool any_port = text.size() > 2 && text.compare(text.size() - 2, 2, ":0") == 0;
+    auto [host, port] =
+        any_port ? parse_address(text.substr(0, text.size() - 1) + "1", "--http HOST:PORT")
+                 : parse_address(text, "--http HOST:PORT");
+    if (any_port) port = 0;
     http_view_options v;
     v.host = host;
     v.port = port;
@@ -358,8 +364,8 @@ void register_serve(CLI::App& app) {
                   "Keep the supervisors loaded (and, with --adapt, the missions and redesigns) "
                   "in DIR/journal, and go on from them at the next start");
   cmd->add_option("--http", a->http,
-                  "Serve the live view (a web page and JSON API, docs/live-view.md) on HOST:PORT; "
-                  "loopback unless --auth, HTTPS with --tls-cert")
+                  "Serve the live view (a web page and JSON API, docs/live-view.md) on HOST:PORT "
+                  "(port 0: a free one, printed); loopback unless --auth, HTTPS with --tls-cert")
       ->type_name("HOST:PORT");
   cmd->add_flag("--http-operator", a->http_operator,
                 "Without --auth: open the live view's operator endpoints (load, pause, "
