@@ -142,13 +142,15 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, bool view_
           const auto at = block.find("data: ");
           if (at == std::string::npos) continue;
           if (measuring) ++updates;
-          const auto j = nlohmann::json::parse(block.substr(at + 6), nullptr, false);
-          if (!j.is_object()) continue;
-          for (const auto& what : j["changed"]) {
-            const std::string w = what.get<std::string>();
-            if (w == "identification" || w == "performance" || w == "supervisor")
-              fetch.Get(("/api/" + w).c_str());
-          }
+          // The names in "changed" (a browser's own JSON parsing is not the server's work).
+          const std::string_view data = std::string_view(block).substr(at + 6);
+          const auto from = data.find("\"changed\":[");
+          const auto to = data.find(']', from);
+          if (from == std::string_view::npos || to == std::string_view::npos) continue;
+          const std::string_view names = data.substr(from, to - from);
+          for (const char* w : {"identification", "performance", "supervisor"})
+            if (names.find(w) != std::string_view::npos)
+              fetch.Get((std::string("/api/") + w).c_str());
         }
         return !close_pages.load();
       });

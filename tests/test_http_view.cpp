@@ -543,7 +543,8 @@ TEST(HttpView, AdaptationShowsTheRedesignWithItsReasonAndTheOperatorHoldsRedesig
   EXPECT_EQ(a.j["paused"], false);
   ASSERT_EQ(a.j["redesigns"].size(), 1u);
   const json& r = a.j["redesigns"][0];
-  const redesign_record& rec = d.adaptation().redesigns[0];
+  const adaptation_status status = d.adaptation();
+  const redesign_record& rec = status.redesigns[0];
   EXPECT_EQ(r["generation"], 2);
   EXPECT_EQ(r["mission"], rec.mission);
   EXPECT_EQ(r["ok"], true);
@@ -554,7 +555,12 @@ TEST(HttpView, AdaptationShowsTheRedesignWithItsReasonAndTheOperatorHoldsRedesig
       << r["reason"];
   EXPECT_GE(r["time"].get<double>(), -1.0);  // within the run, to the second of its UTC stamp
   EXPECT_LE(r["time"].get<double>(), d.live()->seconds() + 1.0);
-  EXPECT_FALSE(a.j["states"].empty());
+  // The tested states under the supervisor in force (none may have been tested yet since the
+  // redesign): each with its statistic against its threshold.
+  for (const json& st : a.j["states"]) {
+    EXPECT_TRUE(st["test"] == "design" || st["test"] == "drift");
+    EXPECT_EQ(st["drifted"], st["statistic"].get<double>() > st["threshold"].get<double>());
+  }
   // Two generations of performance, the missions split between them.
   const get_result p = call(client, "GET", "/api/performance");
   ASSERT_EQ(p.j["generations"].size(), 2u);

@@ -36,6 +36,7 @@ namespace musel {
 
 namespace {
 using json = nlohmann::ordered_json;
+using clock_type = std::chrono::steady_clock;
 
 // Plants larger than this are not drawn (Graphviz would take minutes; the page says so).
 constexpr std::size_t max_drawn_states = 2000;
@@ -189,6 +190,26 @@ struct http_view::impl {
   std::mutex svg_mutex;
   std::optional<std::string> svg;
   std::string svg_error;
+  // The figures' JSON, shared by the pages that fetch it after one update: performance while
+  // no mission ended, identification while nothing changed or for 250 ms.
+  struct cached {
+    std::mutex m;
+    std::uint64_t key = ~std::uint64_t{0};
+    clock_type::time_point made{};
+    std::string text;
+  };
+  cached identification_cache, performance_cache;
+  template <class F>
+  std::string from_cache(cached& c, std::uint64_t key, clock_type::duration fresh, F&& make) {
+    std::lock_guard lock(c.m);
+    const auto now = clock_type::now();
+    if (c.key != key && !(c.key != ~std::uint64_t{0} && now - c.made < fresh)) {
+      c.text = make().dump(-1, ' ', false, json::error_handler_t::replace);
+      c.key = key;
+      c.made = now;
+    }
+    return c.text;
+  }
   // Per generation: μ(initial) of the supervisor in force and its disabled pairs.
   std::mutex sup_mutex;
   std::uint64_t sup_generation = 0;
@@ -477,8 +498,15 @@ struct http_view::impl {
   }
 
   void broadcast() {
-    std::uint64_t fleet_seen = 0, missions_seen = 0, generation_seen = 0;
-    auto last_identification = std::chrono::steady_clock::now();
+    // What each name stands for, and when it was last announced: the fleet and the supervisor
+    // at every change (at most every period), the figures at most once a second (in a busy
+    // fleet missions end all the time, and every page would fetch them again).
+    struct topic {
+      std::uint64_t seen = 0;
+      clock_type::time_point last{};
+    };
+    topic fleet, supervisor, identification, performance, adaptation;
+    const auto every = std::chrono::seconds(1);
     std::unique_lock lock(sm);
     while (!stopping) {
       scv.wait_for(lock, o.stream_period, [&] { return stopping; });
@@ -486,24 +514,21 @@ struct http_view::impl {
       if (streams.load() == 0) continue;
       const std::uint64_t f = d.live()->fleet_changes(), m = d.live()->missions(),
                           gen = d.generation();
+      const auto now = clock_type::now();
       std::vector<std::string> changed;
-      const auto now = std::chrono::steady_clock::now();
-      if (f != fleet_seen) changed.push_back("fleet");
-      // Every event changes the counts: the identification is announced at most once a second
-      // (and at every mission's end).
-      if (m != missions_seen ||
-          (f != fleet_seen && now - last_identification >= std::chrono::seconds(1))) {
-        changed.push_back("identification");
-        last_identification = now;
-      }
-      if (m != missions_seen) changed.push_back("performance");
-      if (gen != generation_seen) changed.push_back("supervisor");
-      if (d.adaptive() && (m != missions_seen || gen != generation_seen))
-        changed.push_back("adaptation");
+      auto announce = [&](topic& t, std::uint64_t value, const char* name,
+                          clock_type::duration throttle) {
+        if (value == t.seen || now - t.last < throttle) return;
+        t.seen = value;
+        t.last = now;
+        changed.push_back(name);
+      };
+      announce(fleet, f, "fleet", {});
+      announce(identification, f, "identification", every);
+      announce(performance, m, "performance", every);
+      announce(supervisor, gen, "supervisor", {});
+      if (d.adaptive()) announce(adaptation, m * 1'000'003 + gen, "adaptation", every);
       if (changed.empty()) continue;
-      fleet_seen = f;
-      missions_seen = m;
-      generation_seen = gen;
       lock.unlock();
       std::string text = update_text(seq + 1, changed);  // seq changes on this thread only
       lock.lock();
@@ -697,10 +722,18 @@ struct http_view::impl {
           }));
     s.Get("/api/supervisor",
           api([this](auto&, auto& res, dcm_role) { send_json(res, supervisor_json()); }));
-    s.Get("/api/identification",
-          api([this](auto&, auto& res, dcm_role) { send_json(res, identification_json()); }));
-    s.Get("/api/performance",
-          api([this](auto&, auto& res, dcm_role) { send_json(res, performance_json()); }));
+    s.Get("/api/identification", api([this](auto&, auto& res, dcm_role) {
+            res.set_content(
+                from_cache(identification_cache, d.live()->fleet_changes(),
+                           std::chrono::milliseconds(250), [&] { return identification_json(); }),
+                "application/json");
+          }));
+    s.Get("/api/performance", api([this](auto&, auto& res, dcm_role) {
+            res.set_content(
+                from_cache(performance_cache, d.live()->missions() * 1'000'003 + d.generation(), {},
+                           [&] { return performance_json(); }),
+                "application/json");
+          }));
     s.Get("/api/adaptation",
           api([this](auto&, auto& res, dcm_role) { send_json(res, adaptation_json()); }));
     s.Get("/api/arena", api([this](auto&, auto& res, dcm_role) {
@@ -794,6 +827,7 @@ void http_view::start() {
   s.svr->new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
   s.svr->set_payload_max_length(s.o.max_body);
   s.svr->set_keep_alive_timeout(2);
+  s.svr->set_keep_alive_max_count(1000);  // a page's requests share its connections
   s.svr->set_read_timeout(10);
   s.svr->set_write_timeout(5);
   s.routes();
