@@ -395,7 +395,6 @@ struct http_view::impl {
                         {"accuracy", hoeffding_epsilon(id.departures[q], delta)}});
     }
     json series = json::array();
-    std::vector<state_id> source(g.num_transitions());
     for (const live_identification::series& s : id.tracked) {
       state_id q = 0;
       while (g.offsets()[q + 1] <= s.transition) ++q;
