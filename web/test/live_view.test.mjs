@@ -5,12 +5,13 @@
 //   node web/test/live_view.test.mjs --musel BIN --source DIR --modules NODE_MODULES --out DIR
 //
 // Exit 77 (ctest: skipped) when Chromium is absent, except under CI, where that fails.
-import { test } from 'node:test';
+import { test, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';
 import { createRequire } from 'node:module';
 import fs from 'node:fs';
 import os from 'node:os';
+import net from 'node:net';
 import path from 'node:path';
 import { robot } from './robots.mjs';
 
@@ -50,14 +51,28 @@ const children = [];
 process.on('exit', () => {
   for (const c of children) if (c.exitCode === null) c.kill('SIGKILL');
 });
+// Whatever failed, no server outlives the tests (an open pipe would keep node waiting).
+after(() => {
+  for (const c of children) if (c.exitCode === null) c.kill('SIGKILL');
+});
 
 /// Starts musel serve with --json (its first stdout line says where it listens); resolves to
 /// {child, port, http, stderr()}.
-function serve(args, name) {
+async function freePort() {
+  const s = net.createServer();
+  await new Promise((resolve) => s.listen(0, '127.0.0.1', resolve));
+  const { port } = s.address();
+  await new Promise((resolve) => s.close(resolve));
+  return port;
+}
+
+// --http needs a port of its own (not 0): a free one, asked of the system just before.
+async function serve(args, name) {
+  const httpPort = await freePort();
   return new Promise((resolve, reject) => {
     const errFile = path.join(out, `${name}.stderr`);
     const err = fs.openSync(errFile, 'w');
-    const child = spawn(musel, ['serve', '--port', '0', '--http', '127.0.0.1:0', '--json', ...args],
+    const child = spawn(musel, ['serve', '--port', '0', '--http', `127.0.0.1:${httpPort}`, '--json', ...args],
       { stdio: ['ignore', 'pipe', err] });
     children.push(child);
     const stderr = () => fs.readFileSync(errFile, 'utf8');
@@ -71,7 +86,17 @@ function serve(args, name) {
       if (nl < 0 || started) return;
       started = true;
       clearTimeout(timer);
-      const j = JSON.parse(buf.slice(0, nl));
+      let j;
+      try {
+        j = JSON.parse(buf.slice(0, nl));
+      } catch {
+        reject(new Error(`musel serve's first line is not JSON: ${buf.slice(0, nl)}; ${stderr()}`));
+        return;
+      }
+      if (j.ok === false || !j.port) {
+        reject(new Error(`musel serve did not start: ${buf.slice(0, nl)}; ${stderr()}`));
+        return;
+      }
       const http = httpAddress(j);
       if (!http) reject(new Error(`musel serve's --json line has no HTTP address: ${buf.slice(0, nl)}`));
       resolve({ child, port: j.port, http, stderr, json: j });
@@ -103,8 +128,9 @@ async function stop(server) {
 
 async function getJson(server, p, token) {
   const r = await fetch(server.http + p, { headers: token ? { Authorization: `Bearer ${token}` } : {} });
-  assert.equal(r.status, 200, `GET ${p}: HTTP ${r.status}: ${await r.text()}`);
-  return r.json();
+  const text = await r.text();
+  assert.equal(r.status, 200, `GET ${p}: HTTP ${r.status}: ${text}`);
+  return JSON.parse(text);
 }
 
 async function launch() {
@@ -175,8 +201,15 @@ test('the live view against musel serve --http --adapt with two robots', async (
   const server = await serve(['--model', path.join(robotDir, 'plant.yaml'), '--costs',
     path.join(robotDir, 'costs.csv'), '--decide', 'uniform', '--adapt', '--forget', '100',
     '--min-visits', '50', '--supervisors', supervisors], 'serve-adapt');
+  const robots = [];
+  let context = null;
+  t.after(async () => {
+    if (context) await close(context);
+    for (const r of robots) r.close();
+    await stop(server);
+  });
   const plant = await getJson(server, '/api/plant');
-  const robots = [new robot(plant, 1), new robot(plant, 2)];
+  robots.push(new robot(plant, 1), new robot(plant, 2));
   for (const r of robots) await r.connect(server.port);
 
   // A few missions each, until the DCM has redesigned (bounded).
@@ -193,12 +226,7 @@ test('the live view against musel serve --http --adapt with two robots', async (
   const last = await Promise.all(robots.map((r) => r.stopAtDecision()));
   const stats = await Promise.all(robots.map((r) => r.stats()));
 
-  const context = await launch();
-  t.after(async () => {
-    await close(context);
-    for (const r of robots) r.close();
-    await stop(server);
-  });
+  context = await launch();
   const page = await open(context, `${server.http}/`);
 
   await t.test('the fleet table shows each session as the DCM answered it', async () => {
@@ -325,11 +353,12 @@ test('with --auth the page needs a token and only an operator token operates', a
     `  - {name: viewer, role: robot, token: ${tokens.viewer}}\n  - {name: alice, role: operator, token: ${tokens.operator}}\n`, { mode: 0o600 });
   const server = await serve(['--model', path.join(robotDir, 'plant.yaml'), '--costs',
     path.join(robotDir, 'costs.csv'), '--adapt', '--auth', auth], 'serve-auth');
-  const context = await launch();
+  let context = null;
   t.after(async () => {
-    await close(context);
+    if (context) await close(context);
     await stop(server);
   });
+  context = await launch();
 
   await t.test('no token: the API answers 401 and the page asks for one', async () => {
     const page = await open(context, `${server.http}/`);
