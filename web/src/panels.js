@@ -66,7 +66,9 @@ export class adaptation_panel {
     }
     this.renderTimeline(a.redesigns, missions);
     this.list.replaceChildren(...a.redesigns.map((r) => el('li', { 'data-mission': r.mission },
-      el('strong', { text: `mission ${r.mission}` }), ` (${fmtTime(r.time)}): `,
+      // The DCM stamps a redesign in whole UTC seconds: its time since the start may read
+      // a fraction below zero, so the stamp itself is shown when there is one.
+      el('strong', { text: `mission ${r.mission}` }), ` (${r.utc ?? fmtTime(r.time)}): `,
       r.generation === null || r.generation === undefined ? el('span', { class: 'error', text: 'failed, supervisor kept' }) : `generation ${r.generation}`,
       ' — ', el('span', { class: 'reason', text: r.reason }))));
     if (!a.redesigns.length) this.list.replaceChildren(el('li', { class: 'empty', text: 'No redesign yet.' }));
