@@ -44,6 +44,12 @@ export class plant_graph {
     this.dashed = new Set();
   }
 
+  /// The DCM did not draw the plant (too many states): the reason instead of the graph.
+  unavailable(message) {
+    this.svg = null;
+    this.container.replaceChildren(el('p', { class: 'empty', text: `No graph: ${message}` }));
+  }
+
   node(stateName) {
     const i = this.stateIndex.get(stateName);
     return i === undefined || !this.svg ? null : this.svg.querySelector(`#s-${i}`);

@@ -118,7 +118,9 @@ async function loadPlant() {
     if (state.fleet) inFrame('fleet', renderers.fleet);
     if (state.supervisor) inFrame('supervisor', renderers.supervisor);
   } catch (err) {
-    report(err);
+    // A plant too large to draw (409) says so in the panel; the other panels go on.
+    if (err instanceof api_error && err.path === '/api/plant.svg') graph.unavailable(err.serverMessage || err.message);
+    else report(err);
   }
 }
 

@@ -11,7 +11,6 @@ import { spawn } from 'node:child_process';
 import { createRequire } from 'node:module';
 import fs from 'node:fs';
 import os from 'node:os';
-import net from 'node:net';
 import path from 'node:path';
 import { robot } from './robots.mjs';
 
@@ -58,21 +57,12 @@ after(() => {
 
 /// Starts musel serve with --json (its first stdout line says where it listens); resolves to
 /// {child, port, http, stderr()}.
-async function freePort() {
-  const s = net.createServer();
-  await new Promise((resolve) => s.listen(0, '127.0.0.1', resolve));
-  const { port } = s.address();
-  await new Promise((resolve) => s.close(resolve));
-  return port;
-}
-
-// --http needs a port of its own (not 0): a free one, asked of the system just before.
-async function serve(args, name) {
-  const httpPort = await freePort();
+// --http HOST:0 takes a free port, which the --json line names.
+function serve(args, name) {
   return new Promise((resolve, reject) => {
     const errFile = path.join(out, `${name}.stderr`);
     const err = fs.openSync(errFile, 'w');
-    const child = spawn(musel, ['serve', '--port', '0', '--http', `127.0.0.1:${httpPort}`, '--json', ...args],
+    const child = spawn(musel, ['serve', '--port', '0', '--http', '127.0.0.1:0', '--json', ...args],
       { stdio: ['ignore', 'pipe', err] });
     children.push(child);
     const stderr = () => fs.readFileSync(errFile, 'utf8');
