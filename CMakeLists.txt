@@ -69,6 +69,12 @@ if(NOT ASIO_INCLUDE_DIR)
   message(FATAL_ERROR "asio.hpp not found: install standalone Asio (Debian: apt-get install libasio-dev, or scripts/setup.sh)")
 endif()
 
+# cpp-httplib (Debian: libcpp-httplib-dev) for the DCM's live view (musel serve --http): a
+# small, well-kept HTTP/1.1 server with a thread pool, SSE through chunked responses and
+# HTTPS over OpenSSL; Debian builds it as a shared library, whose defines pkg-config gives.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
 include(cmake/sources.cmake)
 add_library(musel ${MUSEL_SOURCES})
 add_library(musel::musel ALIAS musel)
@@ -82,7 +88,8 @@ target_compile_definitions(musel PRIVATE ASIO_STANDALONE ASIO_NO_DEPRECATED)
 # nlohmann_json is public: the encoders' headers return JSON values (json_fwd.hpp).
 target_link_libraries(musel PUBLIC Threads::Threads nlohmann_json::nlohmann_json
                             PRIVATE Eigen3::Eigen yaml-cpp PkgConfig::LIBYAML fmt::fmt ZLIB::ZLIB
-                                    OpenSSL::SSL OpenSSL::Crypto)
+                                    OpenSSL::SSL OpenSSL::Crypto
+                                    PkgConfig::HTTPLIB)
 # ISA-L (Debian: libisal-dev) is optional: the binary plant reader's CRC-32 with carry-less
 # multiplication, about 5 times zlib's crc32 (the same CRC; src/io/binary_plant.cpp).
 find_path(ISAL_INCLUDE_DIR isa-l/crc.h)
@@ -119,6 +126,8 @@ endif()
 
 if(MUSEL_BUILD_TOOLS)
   find_package(CLI11 REQUIRED)
+  # The live view's page (web/, docs/live-view.md), bundled before tools/ embeds it.
+  add_subdirectory(web)
   add_subdirectory(tools)
 endif()
 if(MUSEL_BUILD_TESTS)
