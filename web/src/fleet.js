@@ -64,24 +64,31 @@ export class fleet_table {
         ...(s.disabled || []).map((e) => el('del', { class: 'ev', title: 'disabled by the supervisor', text: e })));
       if (!c.enabled.firstChild) c.enabled.textContent = '—';
     }
-    const eventsKey = JSON.stringify(s.last_events);
-    if (r.key.events !== eventsKey) {
-      r.key.events = eventsKey;
-      const list = el('ol', { class: 'events' });
-      // Newest first on screen; the API sends newest last.
-      for (const e of [...(s.last_events || [])].reverse()) {
-        list.append(el('li', null, el('span', { class: 'ev', text: e.event }), ' ',
-          el('time', { text: fmtTime(e.time) })));
-      }
-      c.last_events.replaceChildren(list);
+    // The last events and the outcomes change at every event of a busy robot: their nodes
+    // are kept and only their texts set, so a render creates no nodes in steady state.
+    const events = s.last_events || [];
+    if (!r.events) {
+      r.events = el('ol', { class: 'events' });
+      c.last_events.replaceChildren(r.events);
+    }
+    const items = r.events.children;
+    while (items.length < events.length) {
+      r.events.append(el('li', null, el('span', { class: 'ev' }), ' ', el('time')));
+    }
+    while (items.length > events.length) r.events.lastChild.remove();
+    // Newest first on screen; the API sends newest last.
+    for (let k = 0; k < events.length; ++k) {
+      const e = events[events.length - 1 - k];
+      setText(items[k].firstChild, e.event);
+      setText(items[k].lastChild, fmtTime(e.time));
     }
     setText(c.missions, String(s.missions ?? 0));
-    const outcomesKey = JSON.stringify(s.outcomes);
-    if (r.key.outcomes !== outcomesKey) {
-      r.key.outcomes = outcomesKey;
-      const entries = Object.entries(s.outcomes || {});
-      c.outcomes.replaceChildren(...entries.map(([k, v]) => el('span', { class: 'outcome', 'data-outcome': k, text: `${k} ${v}` })));
-      if (!entries.length) c.outcomes.textContent = '—';
+    const outcomes = Object.entries(s.outcomes || {});
+    if (!r.outcomes || outcomes.length !== r.outcomes.size || outcomes.some(([k]) => !r.outcomes.has(k))) {
+      r.outcomes = new Map(outcomes.map(([k]) => [k, el('span', { class: 'outcome', 'data-outcome': k })]));
+      c.outcomes.replaceChildren(...r.outcomes.values());
+      if (!outcomes.length) c.outcomes.textContent = '—';
     }
+    for (const [k, v] of outcomes) setText(r.outcomes.get(k), `${k} ${v}`);
   }
 }

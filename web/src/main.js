@@ -22,7 +22,7 @@ const arena = new arena_view();
 // What the page holds of the API, and counts the tests and the benchmark read.
 const state = { fleet: null, plant: null, supervisor: null, identification: null, performance: null,
   adaptation: null, arena: null };
-const stats = { updates: 0, renders: 0, renderMs: 0, renderMsMax: 0, lastSeq: null, refused: [] };
+const stats = { updates: 0, renders: 0, renderMs: 0, renderMsMax: 0, graphMs: 0, lastSeq: null, refused: [] };
 
 function missionsDone() {
   return state.fleet ? state.fleet.sessions.reduce((n, s) => n + (s.missions || 0), 0) : 0;
@@ -32,8 +32,10 @@ const renderers = {
   fleet: () => {
     const t0 = performance.now();
     fleet.render(state.fleet);
+    const t1 = performance.now();
     graph.highlight(state.fleet);
     const ms = performance.now() - t0;
+    stats.graphMs += performance.now() - t1;
     stats.renders++;
     stats.renderMs += ms;
     stats.renderMsMax = Math.max(stats.renderMsMax, ms);
