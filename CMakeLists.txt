@@ -85,6 +85,43 @@ if(OpenMP_CXX_FOUND)
 endif()
 set_target_properties(musel PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
+# musel::distributed, the PETSc engines over MPI (src/distributed/, docs/scale.md): a library of
+# its own, so musel::musel is the same with or without it. On by default when PETSc (pkg-config
+# PETSc or petsc; Debian: petsc-dev, under /usr/lib/petsc) and MPI (Open MPI) are found.
+find_package(PkgConfig QUIET)
+# The C API from C++ (without the deprecated C++ bindings).
+set(MPI_CXX_SKIP_MPICXX ON CACHE BOOL "Use the MPI C API only")
+find_package(MPI QUIET COMPONENTS CXX)
+if(PkgConfig_FOUND)
+  pkg_check_modules(PETSC QUIET IMPORTED_TARGET PETSc)
+  if(NOT PETSC_FOUND)
+    pkg_check_modules(PETSC QUIET IMPORTED_TARGET petsc)
+  endif()
+endif()
+if(PETSC_FOUND AND MPI_CXX_FOUND)
+  set(MUSEL_PETSC_DEFAULT ON)
+else()
+  set(MUSEL_PETSC_DEFAULT OFF)
+endif()
+option(MUSEL_WITH_PETSC "Build musel::distributed, the PETSc engines over MPI (needs PETSc, MPI)"
+       ${MUSEL_PETSC_DEFAULT})
+if(MUSEL_WITH_PETSC)
+  if(NOT PETSC_FOUND OR NOT MPI_CXX_FOUND)
+    message(FATAL_ERROR "MUSEL_WITH_PETSC needs PETSc (pkg-config PETSc) and MPI (Debian: "
+                        "apt-get install petsc-dev, or scripts/setup.sh), or configure with "
+                        "-DMUSEL_WITH_PETSC=OFF")
+  endif()
+  find_program(MUSEL_MPIEXEC NAMES mpirun mpiexec HINTS ${MPIEXEC_EXECUTABLE})
+  add_library(musel_distributed ${MUSEL_DISTRIBUTED_SOURCES})
+  add_library(musel::distributed ALIAS musel_distributed)
+  set_target_properties(musel_distributed PROPERTIES EXPORT_NAME distributed
+                                                     POSITION_INDEPENDENT_CODE ON)
+  target_include_directories(musel_distributed PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_compile_options(musel_distributed PRIVATE ${MUSEL_WARNINGS})
+  target_link_libraries(musel_distributed PUBLIC musel PRIVATE PkgConfig::PETSC MPI::MPI_CXX
+                                                               fmt::fmt ZLIB::ZLIB)
+endif()
+
 # musel::robot, the paper's application over the core (cmake/sources.cmake says why apart).
 # Enki (Debian libenki-dev) is the 2D physics of the arena (src/robot/enki/).
 if(MUSEL_BUILD_ROBOT)

@@ -63,3 +63,9 @@ set(MUSEL_ROBOT_SOURCES
   src/robot/report/paper.cpp
   src/robot/report/paper_json.cpp
 )
+
+# musel::distributed, the PETSc engines (only with MUSEL_WITH_PETSC; docs/scale.md).
+set(MUSEL_DISTRIBUTED_SOURCES
+  src/distributed/petsc.cpp
+  src/distributed/compose.cpp
+)

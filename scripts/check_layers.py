@@ -28,7 +28,7 @@ LAYERS = [
     ["policy", "identify"],
     ["learn"],
     ["io"],
-    ["dcm"],
+    ["dcm", "distributed"],
     # musel::robot, the paper's application
     ["robot/scenario"],
     ["robot/stats"],

@@ -150,3 +150,25 @@ if(TARGET musel_cli AND MUSEL_BUILD_ROBOT)
                    ${CMAKE_CURRENT_BINARY_DIR}/loopback-scratch)
   set_tests_properties(loopback_serve_and_robot PROPERTIES TIMEOUT 180)
 endif()
+
+# The PETSc engines (MUSEL_WITH_PETSC) on 1, 2 and 3 MPI ranks, against the single-machine
+# solvers (tests/test_distributed.cpp).
+if(TARGET musel_distributed)
+  add_executable(test_distributed test_distributed.cpp)
+  target_link_libraries(test_distributed PRIVATE musel::distributed musel::musel GTest::gtest
+                                                 MPI::MPI_CXX fmt::fmt)
+  target_compile_options(test_distributed PRIVATE ${MUSEL_WARNINGS})
+  target_include_directories(test_distributed PRIVATE ${PROJECT_SOURCE_DIR}/src
+                                                      ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(test_distributed PRIVATE
+    MUSEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    MUSEL_SHARED_DIR="${MUSEL_SHARED_DIR}"
+    MUSEL_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  foreach(ranks 1 2 3)
+    add_test(NAME distributed_petsc_np${ranks}
+             COMMAND ${MUSEL_MPIEXEC} --allow-run-as-root --oversubscribe -n ${ranks}
+                     $<TARGET_FILE:test_distributed>)
+    set_tests_properties(distributed_petsc_np${ranks} PROPERTIES TIMEOUT 300 PROCESSORS ${ranks}
+                         ENVIRONMENT "OMPI_MCA_rmaps_base_oversubscribe=1;OMP_NUM_THREADS=1")
+  endforeach()
+endif()

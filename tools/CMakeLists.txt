@@ -12,6 +12,7 @@ add_executable(musel_cli
   cmd_export.cpp
   cmd_identify.cpp
   cmd_serve.cpp
+  engine_petsc.cpp
 )
 set_target_properties(musel_cli PROPERTIES OUTPUT_NAME musel)
 target_compile_options(musel_cli PRIVATE ${MUSEL_WARNINGS})
@@ -21,5 +22,9 @@ if(MUSEL_BUILD_ROBOT)
   target_sources(musel_cli PRIVATE cmd_robot.cpp cmd_paper.cpp cmd_testbed.cpp)
   target_link_libraries(musel_cli PRIVATE musel::robot)
   target_compile_definitions(musel_cli PRIVATE MUSEL_WITH_ROBOT=1)
+endif()
+if(TARGET musel_distributed)
+  target_link_libraries(musel_cli PRIVATE musel::distributed)
+  target_compile_definitions(musel_cli PRIVATE MUSEL_WITH_PETSC=1)
 endif()
 install(TARGETS musel_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -7,6 +7,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "engine_petsc.hpp"
 #include "musel/error.hpp"
 #include "musel/io/results_json.hpp"
 #include "musel/measure/measure.hpp"
@@ -24,6 +25,7 @@ struct measure_args {
   std::vector<std::string> only_states;
   bool all = false;
   std::optional<std::filesystem::path> csv;
+  engine_options engine;
   common_options common;
 };
 
@@ -32,6 +34,8 @@ void run_measure(const measure_args& a) {
   options.method = parse_solver_method(a.solver);
   options.tolerance = a.tolerance;
   options.max_iterations = a.max_iterations;
+  check_engine(a.engine);
+  if (a.engine.per_rank && !a.csv) throw usage_error("--per-rank needs --csv FILE");
   check_output(a.csv, inputs_of(a.model, a.costs), a.common);
   automaton plant = load_plant(a.model, a.costs, a.common);
   if (plant.initial() == no_state)
@@ -41,7 +45,23 @@ void run_measure(const measure_args& a) {
     progress.count(it, options.max_iterations, "iterations",
                    fmt::format("error about {:.2g}, target {:.2g}", estimate, options.tolerance));
   };
-  measure_result r = measure(plant, options);
+  measure_result r;
+  if (a.engine.engine == "petsc") {
+    // Every rank has read the plant; each keeps its rows. Only rank 0 goes on to print.
+    std::optional<measure_result> root = measure_on_petsc(plant, options, a.engine, a.csv);
+    if (!root) return;
+    r = std::move(*root);
+    if (a.engine.per_rank) {
+      std::cout << fmt::format(
+          "{}: {} states; certified error <= {:.3g}; mu written per rank to {}.<rank>\n",
+          a.model.string(), plant.num_states(), r.report.error_bound, a.csv->string());
+      if (r.report.status != solve_status::converged)
+        throw model_error("the solve did not converge");
+      return;
+    }
+  } else {
+    r = measure(plant, options);
+  }
   progress.clear();
   const solve_report& rep = r.report;
 
@@ -138,6 +158,7 @@ void register_measure(CLI::App& app) {
   cmd->add_option("--state", a->only_states, "Only show these states (repeatable)");
   cmd->add_flag("--all", a->all, "Show every state (default: the first 60)");
   cmd->add_option("--csv", a->csv, "Write state,mu,chi,error_bound of every state as CSV");
+  add_engine_options(*cmd, a->engine, true);
   add_output_options(*cmd, a->common, false);
   add_common_options(*cmd, a->common);
   add_max_states_option(*cmd, a->common);

@@ -6,6 +6,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "engine_petsc.hpp"
 #include "musel/io/dot.hpp"
 #include "musel/io/model_file.hpp"
 #include "musel/io/results_json.hpp"
@@ -29,6 +30,7 @@ struct synthesize_args {
   std::string solver = "auto";
   std::optional<std::filesystem::path> output;
   std::optional<std::filesystem::path> dot;
+  engine_options engine;
   common_options common;
 };
 
@@ -43,6 +45,7 @@ void run_synthesize(const synthesize_args& a) {
   o.measure.method = a.solver == "auto" ? solver_method::automatic : parse_solver_method(a.solver);
   if (o.rule == synthesis_rule::paper && (a.single || a.allow_deadlock))
     throw usage_error("--single and --allow-deadlock apply to --rule optimal only");
+  check_engine(a.engine);
   check_output(a.output, inputs_of(a.model, a.costs), a.common);
   check_output(a.dot, inputs_of(a.model, a.costs), a.common);
   automaton plant = load_plant(a.model, a.costs, a.common);
@@ -62,7 +65,15 @@ void run_synthesize(const synthesize_args& a) {
     };
   }
 
-  synthesis_result r = synthesize(plant, o);
+  synthesis_result r;
+  if (a.engine.engine == "petsc") {
+    // Every rank has read the plant; each keeps its rows. Only rank 0 goes on to print.
+    std::optional<synthesis_result> root = synthesize_on_petsc(plant, o, a.engine);
+    if (!root) return;
+    r = std::move(*root);
+  } else {
+    r = synthesize(plant, o);
+  }
   progress.clear();
   for (const auto& w : r.warnings) warn(a.common, w);
 
@@ -160,6 +171,7 @@ void register_synthesize(CLI::App& app) {
                   "Write the closed loop as a model (.yaml, .json, .gen, .dot)");
   add_output_options(*cmd, a->common);
   cmd->add_option("--dot", a->dot, "Write the closed loop as DOT, disabled transitions dashed");
+  add_engine_options(*cmd, a->engine, false);
   add_common_options(*cmd, a->common);
   add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_synthesize(*a); });

@@ -311,10 +311,10 @@ std::uint64_t policy_hash(const flags& en) {
 // One improvement step of `optimal`: switch a state's action only on strict improvement.
 // States are independent, so the pass runs in parallel (flags are bytes: no shared words).
 std::size_t improve_optimal(const decision_process& dp, std::span<const double> mu,
-                            const flags& current, flags& next, double tol) {
+                            const flags& current, flags& next, double tol, std::size_t rows) {
   next = current;
   std::size_t changed = 0;
-  const auto n = static_cast<std::int64_t>(dp.num_states());
+  const auto n = static_cast<std::int64_t>(rows);
 #pragma omp parallel reduction(+ : changed) if (n > 50000)
   {
     decision_process::scratch w;
@@ -338,10 +338,10 @@ std::size_t improve_optimal(const decision_process& dp, std::span<const double> 
 
 // One step of the paper's rule: keep exactly the controllable event with the best target.
 std::size_t improve_paper(const decision_process& dp, std::span<const double> mu,
-                          const flags& current, flags& next, double tol) {
+                          const flags& current, flags& next, double tol, std::size_t rows) {
   next = current;
   std::size_t changed = 0;
-  for (state_id s = 0; s < dp.num_states(); ++s) {
+  for (state_id s = 0; s < rows; ++s) {
     if (!dp.has_controllable[s]) continue;
     double top = minus_infinity;
     std::size_t kept = automaton::npos;
@@ -380,13 +380,18 @@ std::size_t improve_paper(const decision_process& dp, std::span<const double> mu
 
 improvement_bound largest_improvement(const automaton& plant, std::span<const double> mu,
                                       const synthesis_options& options) {
+  return largest_improvement(plant, mu, options, plant.num_states());
+}
+
+improvement_bound largest_improvement(const automaton& plant, std::span<const double> mu,
+                                      const synthesis_options& options, std::size_t rows) {
   if (mu.size() != plant.num_states())
     throw model_error("largest_improvement: the measure vector does not fit the plant");
   validate_costs(plant);
   decision_process dp(plant, options);
   improvement_bound b;
   b.value = minus_infinity;
-  const auto n = static_cast<std::int64_t>(dp.num_states());
+  const auto n = static_cast<std::int64_t>(std::min(rows, dp.num_states()));
 #pragma omp parallel if (n > 50000)
   {
     decision_process::scratch w;
@@ -406,6 +411,20 @@ improvement_bound largest_improvement(const automaton& plant, std::span<const do
   }
   if (b.state == no_state) b.value = 0.0;
   return b;
+}
+
+std::size_t improve_policy(const automaton& plant, std::span<const double> mu,
+                           std::span<const unsigned char> current,
+                           std::vector<unsigned char>& next, const synthesis_options& options,
+                           std::size_t rows) {
+  if (mu.size() != plant.num_states() || current.size() != plant.num_transitions())
+    throw model_error("improve_policy: the measure or the policy does not fit the plant");
+  decision_process dp(plant, options);
+  const flags now(current.begin(), current.end());
+  const std::size_t n = std::min(rows, plant.num_states());
+  return options.rule == synthesis_rule::paper
+             ? improve_paper(dp, mu, now, next, options.tolerance, n)
+             : improve_optimal(dp, mu, now, next, options.tolerance, n);
 }
 
 synthesis_result synthesize(const automaton& plant, const synthesis_options& options) {
@@ -466,8 +485,9 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
   flags next;
   for (;;) {
     auto t1 = std::chrono::steady_clock::now();
-    const std::size_t changed = paper ? improve_paper(dp, m.mu, policy, next, tol)
-                                      : improve_optimal(dp, m.mu, policy, next, tol);
+    const std::size_t changed =
+        paper ? improve_paper(dp, m.mu, policy, next, tol, plant.num_states())
+              : improve_optimal(dp, m.mu, policy, next, tol, plant.num_states());
     const double improve_seconds = seconds_since(t1);
     if (changed == 0) {
       r.converged = true;

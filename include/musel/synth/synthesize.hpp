@@ -117,4 +117,21 @@ struct improvement_bound {
 improvement_bound largest_improvement(const automaton& plant, std::span<const double> mu,
                                       const synthesis_options& options);
 
+/// The same over the states [0, rows) only: for a block of rows followed by ghost states
+/// (targets owned elsewhere, without transitions), as the distributed engine holds them.
+improvement_bound largest_improvement(const automaton& plant, std::span<const double> mu,
+                                      const synthesis_options& options, std::size_t rows);
+
+/// One improvement step of policy iteration under options.rule (with its conv, single,
+/// allow_deadlock and tolerance) at the states [0, rows) of `plant`, given μ of every state:
+/// `next` becomes `current` (one flag per transition) with the actions that improve by more
+/// than the tolerance switched, exactly as synthesize() steps; returns how many states changed.
+/// Throws model_error when mu or current does not fit the plant.
+///
+///     std::size_t changed = improve_policy(g, mu, current, next, options, g.num_states());
+std::size_t improve_policy(const automaton& plant, std::span<const double> mu,
+                           std::span<const unsigned char> current,
+                           std::vector<unsigned char>& next, const synthesis_options& options,
+                           std::size_t rows);
+
 }  // namespace musel
