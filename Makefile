@@ -29,10 +29,11 @@ test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) --timeout 600
 	$(MAKE) --no-print-directory test-core
 
-## The toolkit without the robot (MUSEL_BUILD_ROBOT=OFF: no Enki, no gnuplot): its build,
+## The toolkit without the robot (MUSEL_BUILD_ROBOT=OFF: no Enki, no gnuplot) and without the
+## PETSc engines (MUSEL_WITH_PETSC=OFF: their not-built errors are tested there): its build,
 ## its tests and the find_package consumer (docs/architecture.md).
 test-core: setup
-	cmake -S . -B $(BUILD)-core -DCMAKE_BUILD_TYPE=Release -DMUSEL_BUILD_ROBOT=OFF $(CMAKE_FLAGS)
+	cmake -S . -B $(BUILD)-core -DCMAKE_BUILD_TYPE=Release -DMUSEL_BUILD_ROBOT=OFF -DMUSEL_WITH_PETSC=OFF $(CMAKE_FLAGS)
 	cmake --build $(BUILD)-core -j $(JOBS)
 	cd $(BUILD)-core && ctest --output-on-failure -j $(JOBS) --timeout 600
 

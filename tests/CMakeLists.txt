@@ -172,3 +172,17 @@ if(TARGET musel_distributed)
                          ENVIRONMENT "OMPI_MCA_rmaps_base_oversubscribe=1;OMP_NUM_THREADS=1")
   endforeach()
 endif()
+# The command line's --engine petsc / --engine mpi: against the local engine under mpirun -n 2,
+# or, in a build without MUSEL_WITH_PETSC, exit 2 naming the option (make test-core).
+if(TARGET musel_cli)
+  if(TARGET musel_distributed)
+    add_test(NAME cli_petsc_engine
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_petsc_engine.py
+                     present $<TARGET_FILE:musel_cli> ${MUSEL_MPIEXEC})
+    set_tests_properties(cli_petsc_engine PROPERTIES TIMEOUT 300 PROCESSORS 2)
+  else()
+    add_test(NAME cli_petsc_engine
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_petsc_engine.py
+                     absent $<TARGET_FILE:musel_cli>)
+  endif()
+endif()

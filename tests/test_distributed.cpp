@@ -216,11 +216,14 @@ canonical canonical_form(const automaton& g) {
   return c;
 }
 
-// g with every event renamed prefix + name, on a table of its own (the AGV's second copy).
-automaton renamed(const automaton& g, const std::string& prefix) {
+// g with every event but `keep` renamed prefix + name, on a table of its own (the AGV's
+// second copy when nothing is kept).
+automaton renamed(const automaton& g, const std::string& prefix, const std::string& keep = "") {
   auto table = std::make_shared<event_table>();
-  for (event_id e = 0; e < g.events().size(); ++e)
-    table->add(prefix + g.events().name(e), g.events().controllable(e));
+  for (event_id e = 0; e < g.events().size(); ++e) {
+    const std::string& name = g.events().name(e);
+    table->add(name == keep ? name : prefix + name, g.events().controllable(e));
+  }
   automaton::parts p;
   p.name = prefix + g.name();
   p.events = table;
@@ -237,6 +240,8 @@ automaton renamed(const automaton& g, const std::string& prefix) {
 void expect_same_composition(const std::vector<const automaton*>& parts, std::size_t batch,
                              const std::string& what) {
   const composition single = compose(parts);
+  // A product worth distributing: more states than ranks, so that every rank owns some.
+  EXPECT_GE(single.plant.num_states(), 10u) << what;
   distributed_compose_options o;
   o.batch = batch;
   const distributed_composition dist = compose_distributed(parts, o);
@@ -270,9 +275,10 @@ TEST(DistributedCompose, AgvLikeSelfProductMatchesCompose) {
 
 TEST(DistributedCompose, RandomSynchronisingComponentsMatchCompose) {
   for (std::uint64_t seed = 1; seed <= 6; ++seed) {
-    const automaton a = random_plant(12, 4, 2, 0.6, seed);
-    const automaton b = random_plant(9, 4, 2, 0.6, seed + 100);
-    const automaton c = random_plant(7, 5, 2, 0.5, seed + 200);
+    // Three parts that synchronise on one event each: a and b on c0, a and c on u0.
+    const automaton a = random_plant(12, 4, 2, 0.7, seed);
+    const automaton b = renamed(random_plant(9, 4, 2, 0.7, seed + 100), "b_", "c0");
+    const automaton c = renamed(random_plant(7, 4, 2, 0.7, seed + 200), "c_", "u0");
     expect_same_composition({&a, &b, &c}, 1 + seed * 7, "random seed " + std::to_string(seed));
   }
 }
@@ -284,8 +290,7 @@ TEST(DistributedCompose, TheProductIsMeasuredOnTheRanksItLivesOn) {
   const automaton b = renamed(a, "b_");
   distributed_composition dist = compose_distributed({&a, &b});
   auto cost_of = [](const state_id* tuple, std::size_t out_degree) {
-    return 0.9 / static_cast<double>(out_degree) * (1.0 + 0.1 * ((tuple[0] + tuple[1]) % 2)) /
-           1.1;
+    return 0.9 / static_cast<double>(out_degree) * (1.0 + 0.1 * ((tuple[0] + tuple[1]) % 2)) / 1.1;
   };
   row_block& rows = dist.rows;
   rows.costs.resize(rows.transitions.size());

@@ -5,6 +5,7 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "engine_petsc.hpp"
 #include "musel/compose/compose.hpp"
 #include "musel/compose/reachability.hpp"
 #include "musel/io/results_json.hpp"
@@ -101,12 +102,34 @@ struct compose_args {
   std::vector<std::filesystem::path> files;
   std::optional<std::filesystem::path> output;
   bool no_names = false;
+  std::string engine = "local";
   common_options common;
 };
 
 void run_compose(const compose_args& a) {
   check_output(a.output, a.files, a.common);
   std::vector<automaton> parts = components_of(a.files);
+  if (a.engine == "mpi") {
+    // Every rank has read the components; the product is explored on all of them.
+    std::optional<mpi_compose_summary> s =
+        compose_on_mpi(parts, a.output, a.common.max_states, a.common);
+    if (!s) return;
+    if (a.common.json) {
+      nlohmann::json j = {{"states", s->states},        {"transitions", s->transitions},
+                          {"components", parts.size()}, {"ranks", s->ranks},
+                          {"rounds", s->rounds},        {"seconds", s->seconds}};
+      if (a.output) j["output"] = a.output->string();
+      print_json(j);
+      return;
+    }
+    std::cout << fmt::format(
+        "composition of {} automata on {} ranks: {} states, {} transitions ({} rounds, {:.3g} s, "
+        "at most {} states on one rank)\n",
+        parts.size(), s->ranks, s->states, s->transitions, s->rounds, s->seconds,
+        s->largest_rank_states);
+    if (a.output) std::cout << fmt::format("written to {}\n", a.output->string());
+    return;
+  }
   std::vector<const automaton*> ptrs;
   for (const auto& p : parts) ptrs.push_back(&p);
   std::string why;
@@ -222,6 +245,11 @@ void register_compose(CLI::App& app) {
   cmd->add_option("files", a->files, "Model files")->required();
   cmd->add_option("-o,--output", a->output, "Write the result (.yaml, .json, .gen, .dot)");
   cmd->add_flag("--no-names", a->no_names, "Do not name product states (large products)");
+  cmd->add_option("--engine", a->engine,
+                  "local (this machine) or mpi (explored on the ranks of mpirun -n N, no state "
+                  "names; -o PLANT.mbp is written by every rank with MPI-IO; docs/scale.md)")
+      ->check(CLI::IsMember({"local", "mpi"}))
+      ->capture_default_str();
   add_output_options(*cmd, a->common);
   add_common_options(*cmd, a->common);
   add_max_states_option(*cmd, a->common);

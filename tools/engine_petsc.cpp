@@ -8,7 +8,9 @@
 #include "common.hpp"
 #include "musel/io/model_file.hpp"
 #ifdef MUSEL_WITH_PETSC
+#include "musel/distributed/compose.hpp"
 #include "musel/distributed/petsc.hpp"
+#include "musel/io/binary_plant.hpp"
 #endif
 
 namespace musel::cli {
@@ -105,7 +107,44 @@ std::optional<synthesis_result> synthesize_on_petsc(const automaton& plant,
   r.warnings = std::move(d.warnings);
   return r;
 }
+std::optional<mpi_compose_summary> compose_on_mpi(
+    const std::vector<automaton>& parts, const std::optional<std::filesystem::path>& output,
+    std::size_t max_states, const common_options& common) {
+  distributed::petsc_session session;
+  quiet_unless_root(session.rank());
+  std::vector<const automaton*> ptrs;
+  for (const auto& p : parts) ptrs.push_back(&p);
+  distributed::distributed_compose_options o;
+  o.max_states = max_states;
+  const distributed::distributed_composition c = distributed::compose_distributed(ptrs, o);
+  if (output && is_binary_plant_path(*output)) {
+    distributed::write_binary_plant_mpi(c.rows, c.name, c.alphabet, *output);
+  } else if (output) {
+    const automaton whole = distributed::gather_plant(c);
+    if (session.rank() == 0) write_output(whole, *output, common);
+  }
+  const double largest = distributed::max_over_ranks(static_cast<double>(c.rows.num_rows()));
+  const double seconds = distributed::max_over_ranks(c.seconds);
+  if (session.rank() != 0) return std::nullopt;
+  mpi_compose_summary s;
+  s.states = c.rows.num_states;
+  s.transitions = c.num_transitions;
+  s.rounds = c.rounds;
+  s.ranks = session.size();
+  s.seconds = seconds;
+  s.largest_rank_states = static_cast<std::size_t>(largest);
+  return s;
+}
 #else
+std::optional<mpi_compose_summary> compose_on_mpi(const std::vector<automaton>&,
+                                                  const std::optional<std::filesystem::path>&,
+                                                  std::size_t, const common_options&) {
+  engine_options e;
+  e.engine = "petsc";
+  check_engine(e);
+  return std::nullopt;
+}
+
 std::optional<measure_result> measure_on_petsc(const automaton&, const measure_options&,
                                                const engine_options& e,
                                                const std::optional<std::filesystem::path>&) {

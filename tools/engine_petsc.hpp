@@ -8,6 +8,7 @@
 #include <string>
 
 #include "CLI/CLI.hpp"
+#include "common.hpp"
 #include "musel/automaton/automaton.hpp"
 #include "musel/measure/measure.hpp"
 #include "musel/synth/synthesize.hpp"
@@ -42,5 +43,25 @@ std::optional<measure_result> measure_on_petsc(const automaton& plant, const mea
 std::optional<synthesis_result> synthesize_on_petsc(const automaton& plant,
                                                     const synthesis_options& o,
                                                     const engine_options& e);
+
+/// What `compose --engine mpi` tells rank 0.
+struct mpi_compose_summary {
+  std::size_t states = 0;
+  std::size_t transitions = 0;
+  std::size_t rounds = 0;
+  int ranks = 1;
+  double seconds = 0.0;
+  /// The largest number of product states one rank owned.
+  std::size_t largest_rank_states = 0;
+};
+
+/// The product of `parts` (every rank has read them) explored on the ranks of mpirun and
+/// written to `output`: a .mbp file by every rank with MPI-IO (the product never on one
+/// machine), another format gathered and written by rank 0. Rank 0 returns the summary; the
+/// other ranks return nothing and their output is silenced. A usage error (exit 2) in a build
+/// without MUSEL_WITH_PETSC.
+std::optional<mpi_compose_summary> compose_on_mpi(
+    const std::vector<automaton>& parts, const std::optional<std::filesystem::path>& output,
+    std::size_t max_states, const common_options& common);
 
 }  // namespace musel::cli

@@ -342,8 +342,8 @@ distributed_composition compose_distributed(std::span<const automaton* const> pa
   MPI_Allgather(&here, 1, MPI_UINT64_T, per_rank.data(), 1, MPI_UINT64_T, MPI_COMM_WORLD);
   std::vector<std::uint64_t> base(static_cast<std::size_t>(size) + 1, 0);
   for (int r = 0; r < size; ++r)
-    base[static_cast<std::size_t>(r) + 1] = base[static_cast<std::size_t>(r)] +
-                                            per_rank[static_cast<std::size_t>(r)];
+    base[static_cast<std::size_t>(r) + 1] =
+        base[static_cast<std::size_t>(r)] + per_rank[static_cast<std::size_t>(r)];
   std::uint64_t m_here = events.size(), m_all = 0;
   MPI_Allreduce(&m_here, &m_all, 1, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD);
 
@@ -351,14 +351,15 @@ distributed_composition compose_distributed(std::span<const automaton* const> pa
   b.num_states = base.back();
   b.first = base[static_cast<std::size_t>(rank)];
   b.last = base[static_cast<std::size_t>(rank) + 1];
-  b.initial = initial_owner < 0 ? no_state
-                                : static_cast<state_id>(base[static_cast<std::size_t>(initial_owner)]);
+  b.initial = initial_owner < 0
+                  ? no_state
+                  : static_cast<state_id>(base[static_cast<std::size_t>(initial_owner)]);
   b.events = me.table;
   b.offsets = std::move(offsets);
   b.transitions.resize(events.size());
   for (std::size_t j = 0; j < events.size(); ++j)
-    b.transitions[j] = {events[j], static_cast<state_id>(base[targets[j] >> 32] +
-                                                         (targets[j] & 0xffffffffULL))};
+    b.transitions[j] = {
+        events[j], static_cast<state_id>(base[targets[j] >> 32] + (targets[j] & 0xffffffffULL))};
   b.chi = std::move(store.chi);
   b.marked = std::move(store.marked);
   out.origin = std::move(store.tuples);
@@ -391,7 +392,8 @@ automaton gather_plant(const distributed_composition& c) {
   std::vector<std::uint64_t> lengths(b.num_rows());
   for (std::size_t i = 0; i < b.num_rows(); ++i) lengths[i] = b.offsets[i + 1] - b.offsets[i];
   const auto len_bytes = gather_bytes(lengths.data(), lengths.size() * sizeof(std::uint64_t));
-  const auto tr_bytes = gather_bytes(b.transitions.data(), b.transitions.size() * sizeof(transition));
+  const auto tr_bytes =
+      gather_bytes(b.transitions.data(), b.transitions.size() * sizeof(transition));
   const auto chi_bytes = gather_bytes(b.chi.data(), b.chi.size() * sizeof(double));
   const auto mark_bytes = gather_bytes(b.marked.data(), b.marked.size());
   if (rank != 0) return automaton();

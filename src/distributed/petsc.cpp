@@ -31,7 +31,9 @@ void check(PetscErrorCode code, const char* what) {
 }
 #define MUSEL_PETSC(call) check((call), #call)
 
-MPI_Comm world() { return PETSC_COMM_WORLD; }
+MPI_Comm world() {
+  return PETSC_COMM_WORLD;
+}
 
 int comm_rank() {
   int r = 0;
@@ -152,7 +154,7 @@ struct certificate {
 // The KSP's stopping test: the recursive residual only says when to look; the true residual's
 // ∞-norm decides (as the single-machine BiCGSTAB looks before it certifies).
 struct stop_test {
-  double target = 0.0;     // on ‖b − Ax‖∞
+  double target = 0.0;      // on ‖b − Ax‖∞
   double look_below = 0.0;  // on the KSP's 2-norm
   Vec work1 = nullptr, work2 = nullptr, residual = nullptr;
 };
@@ -215,7 +217,6 @@ class petsc_system {
       row_ptr_[i + 1] = row_ptr_[i] + cols.size();
       col_idx_.insert(col_idx_.end(), cols.begin(), cols.end());
     }
-    val_.resize(col_idx_.size());
     const auto n_local = static_cast<PetscInt>(nr);
     const auto n_global = static_cast<PetscInt>(rows.num_states);
     MUSEL_PETSC(MatCreate(world(), &a_));
@@ -304,38 +305,41 @@ class petsc_system {
     const auto t0 = std::chrono::steady_clock::now();
     validate(v);
     const std::size_t nr = rows_.num_rows();
-    // τ and its rounding bound, as build_pi computes them.
+    // τ and its rounding bound, as build_pi computes them; the rows of I − Π one at a time
+    // (the values are not kept: PETSc holds them).
     double tau = 0.0, tau_up = 0.0;
-    std::fill(val_.begin(), val_.end(), 0.0);
+    if (col_idx_.empty() && !rows_.transitions.empty() && assembled_)
+      throw std::logic_error("petsc_system: the pattern was released after a one-shot solve");
+    std::vector<PetscScalar> row;
     for (std::size_t i = 0; i < nr; ++i) {
       double total = v.extra.empty() ? 0.0 : v.extra[i];
-      double* row = val_.data() + row_ptr_[i];
+      row.assign(row_ptr_[i + 1] - row_ptr_[i], 0.0);
       row[0] = 1.0 - total;
       for (auto k = rows_.offsets[i]; k < rows_.offsets[i + 1]; ++k) {
         total += v.cost[k];
-        if (slot_[k] == 0)
-          row[0] -= v.cost[k];
-        else
-          row[slot_[k]] -= v.cost[k];
+        row[slot_[k]] -= v.cost[k];
       }
       tau = std::max(tau, total);
-      const auto d = static_cast<double>(rows_.offsets[i + 1] - rows_.offsets[i] +
-                                         (v.extra.empty() ? 0 : 1));
+      const auto d =
+          static_cast<double>(rows_.offsets[i + 1] - rows_.offsets[i] + (v.extra.empty() ? 0 : 1));
       tau_up = std::max(tau_up, total * (1.0 + d * eps));
+      const auto grow = static_cast<PetscInt>(rows_.first + i);
+      MUSEL_PETSC(MatSetValues(a_, 1, &grow, static_cast<PetscInt>(row.size()),
+                               col_idx_.data() + row_ptr_[i], row.data(), INSERT_VALUES));
     }
     double reduced[2] = {tau, tau_up}, global[2] = {0.0, 0.0};
     MPI_Allreduce(reduced, global, 2, MPI_DOUBLE, MPI_MAX, world());
     tau = global[0];
     tau_up = global[1];
-    for (std::size_t i = 0; i < nr; ++i) {
-      const auto row = static_cast<PetscInt>(rows_.first + i);
-      const auto len = static_cast<PetscInt>(row_ptr_[i + 1] - row_ptr_[i]);
-      MUSEL_PETSC(MatSetValues(a_, 1, &row, len, col_idx_.data() + row_ptr_[i],
-                               val_.data() + row_ptr_[i], INSERT_VALUES));
-    }
     MUSEL_PETSC(MatAssemblyBegin(a_, MAT_FINAL_ASSEMBLY));
     MUSEL_PETSC(MatAssemblyEnd(a_, MAT_FINAL_ASSEMBLY));
     MUSEL_PETSC(KSPSetOperators(ksp_, a_, a_));
+    assembled_ = true;
+    if (one_shot_) {
+      // A single solve (petsc_measure): the pattern's copy is not needed again.
+      col_idx_ = {};
+      row_ptr_ = {};
+    }
 
     PetscScalar* p = nullptr;
     MUSEL_PETSC(VecGetArray(b_, &p));
@@ -366,9 +370,8 @@ class petsc_system {
       // Half the budget for the residual, half for its rounding; tighter on each restart.
       stop_.target = 0.5 * goal * scale / static_cast<double>(1 << (2 * attempt));
       stop_.look_below = stop_.target * std::sqrt(static_cast<double>(rows_.num_states));
-      const auto left = static_cast<PetscInt>(
-          std::max<std::size_t>(1, o.max_iterations > iterations ? o.max_iterations - iterations
-                                                                 : 1));
+      const auto left = static_cast<PetscInt>(std::max<std::size_t>(
+          1, o.max_iterations > iterations ? o.max_iterations - iterations : 1));
       MUSEL_PETSC(KSPSetTolerances(ksp_, 0.0, 0.0, PETSC_DEFAULT, left));
       MUSEL_PETSC(KSPSolve(ksp_, b_, x_));
       PetscInt its = 0;
@@ -386,7 +389,7 @@ class petsc_system {
     r.report.iterations = iterations;
     r.report.residual = cert.residual;
     r.report.error_bound = cert.bound;
-    r.report.status = failed                        ? solve_status::failed
+    r.report.status = failed                      ? solve_status::failed
                       : cert.bound <= o.tolerance ? solve_status::converged
                                                   : solve_status::not_converged;
     const PetscScalar* xa = nullptr;
@@ -424,8 +427,7 @@ class petsc_system {
       }
       const double r = s + comp;
       const double gamma = 1.01 * static_cast<double>(terms) * u;
-      const double best =
-          (u + gamma * gamma) * magnitude * (1.0 + 2.0 * gamma) * (1.0 + 2.0 * u);
+      const double best = (u + gamma * gamma) * magnitude * (1.0 + 2.0 * gamma) * (1.0 + 2.0 * u);
       const double err = best + 2.0 * u * std::abs(r);
       norm = std::max(norm, std::abs(r));
       bound = std::max(bound, std::abs(r) + err);
@@ -435,8 +437,8 @@ class petsc_system {
     double local[3] = {norm, bound, slack}, global[3] = {0.0, 0.0, 0.0};
     MPI_Allreduce(local, global, 3, MPI_DOUBLE, MPI_MAX, world());
     certificate c;
-    const double scale = tau_up < 1.0 ? (1.0 + 4.0 * u) / (1.0 - tau_up)
-                                      : std::numeric_limits<double>::infinity();
+    const double scale =
+        tau_up < 1.0 ? (1.0 + 4.0 * u) / (1.0 - tau_up) : std::numeric_limits<double>::infinity();
     c.residual = global[0];
     c.bound = global[1] * scale;
     c.floor = global[2] * scale;
@@ -449,7 +451,6 @@ class petsc_system {
   ghosts g_;
   std::vector<std::uint64_t> row_ptr_;
   std::vector<PetscInt> col_idx_;
-  std::vector<PetscScalar> val_;
   std::vector<std::uint32_t> slot_;  // per transition: its entry within the row (0: diagonal)
   std::vector<double> ext_;
   Mat a_ = nullptr;
@@ -458,6 +459,10 @@ class petsc_system {
   stop_test stop_;
   int max_restarts_ = 6;
   double build_seconds_ = 0.0;
+  bool assembled_ = false;
+
+ public:
+  bool one_shot_ = false;  // free the pattern after the first assembly
 };
 
 // The rows as a small automaton of their own: states [0, rows) are the block's rows, states
@@ -508,8 +513,8 @@ std::pair<std::size_t, std::size_t> rank_rows(std::size_t n, int rank, int size)
 
 row_block slice_rows(const automaton& g, std::size_t first, std::size_t last) {
   if (first > last || last > g.num_states())
-    throw model_error(fmt::format("rows [{}, {}) outside a {}-state plant", first, last,
-                                  g.num_states()));
+    throw model_error(
+        fmt::format("rows [{}, {}) outside a {}-state plant", first, last, g.num_states()));
   if (!g.has_costs() && g.num_transitions() > 0)
     throw model_error("no event costs: the measure needs a cost on every transition");
   row_block b;
@@ -539,6 +544,7 @@ petsc_measure_result petsc_measure(const row_block& rows, const measure_options&
                                    const petsc_options& petsc) {
   const auto t0 = std::chrono::steady_clock::now();
   petsc_system sys(rows, petsc);
+  sys.one_shot_ = true;
   petsc_measure_result r = sys.solve({rows.costs, {}, rows.chi}, options.warm_start, options);
   r.report.setup_seconds += sys.build_seconds();
   r.report.seconds = seconds_since(t0);
@@ -583,8 +589,8 @@ petsc_synthesis_result petsc_synthesize(const row_block& rows, const synthesis_o
   };
 
   std::vector<unsigned char> policy(m, 1), next;
-  const bool q0_here = rows.initial != no_state && rows.initial >= rows.first &&
-                       rows.initial < rows.last;
+  const bool q0_here =
+      rows.initial != no_state && rows.initial >= rows.first && rows.initial < rows.last;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   auto mu_initial = [&](const std::vector<double>& mu) {
     double v = q0_here ? mu[rows.initial - rows.first] : minus_infinity;
@@ -669,9 +675,9 @@ petsc_synthesis_result petsc_synthesize(const row_block& rows, const synthesis_o
   out.certificate = std::isfinite(best.value) ? best.value : 0.0;
   out.certificate_state = static_cast<state_id>(where);
   if (out.certificate > tol)
-    out.warnings.push_back(fmt::format(
-        "not optimal: state {} can still improve its one-step value by {:.6g}", where,
-        out.certificate));
+    out.warnings.push_back(
+        fmt::format("not optimal: state {} can still improve its one-step value by {:.6g}", where,
+                    out.certificate));
   out.mu = std::move(cur.mu);
   out.last_solve = cur.report;
   out.enabled = std::move(policy);
@@ -692,8 +698,8 @@ std::vector<double> gather_on_root(std::span<const double> local) {
     }
     all.resize(total);
   }
-  MPI_Gatherv(local.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE,
-              0, world());
+  MPI_Gatherv(local.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, 0,
+              world());
   return all;
 }
 

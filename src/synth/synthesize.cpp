@@ -414,9 +414,8 @@ improvement_bound largest_improvement(const automaton& plant, std::span<const do
 }
 
 std::size_t improve_policy(const automaton& plant, std::span<const double> mu,
-                           std::span<const unsigned char> current,
-                           std::vector<unsigned char>& next, const synthesis_options& options,
-                           std::size_t rows) {
+                           std::span<const unsigned char> current, std::vector<unsigned char>& next,
+                           const synthesis_options& options, std::size_t rows) {
   if (mu.size() != plant.num_states() || current.size() != plant.num_transitions())
     throw model_error("improve_policy: the measure or the policy does not fit the plant");
   decision_process dp(plant, options);

@@ -35,11 +35,11 @@ struct distributed_compose_options {
 /// [first, last) globally: the global numbering is the ranks' blocks in rank order (a prefix
 /// sum of the per-rank counts), each block in the order its owner discovered its states.
 struct distributed_composition {
-  row_block rows;                     ///< costs empty
-  std::string name;                   ///< as compose() names the product
+  row_block rows;                       ///< costs empty
+  std::string name;                     ///< as compose() names the product
   std::vector<unsigned char> alphabet;  ///< one flag per event of rows.events
   std::size_t arity = 0;
-  std::vector<state_id> origin;  ///< origin[i * arity + k]: component k's state in row i
+  std::vector<state_id> origin;     ///< origin[i * arity + k]: component k's state in row i
   std::size_t num_transitions = 0;  ///< of the whole product
   std::size_t rounds = 0;           ///< exchange rounds until termination
   std::size_t sent_tuples = 0;      ///< successor tuples this rank sent (to itself included)
@@ -61,5 +61,26 @@ distributed_composition compose_distributed(std::initializer_list<const automato
 /// The whole product on rank 0 (an automaton with the global numbering), an empty automaton
 /// elsewhere: for tests and for writing a small product in a text format. Collective.
 automaton gather_plant(const distributed_composition& c);
+
+}  // namespace musel::distributed
+
+namespace musel::distributed {
+
+/// Writes a distributed plant as one binary plant (.mbp, musel/io/binary_plant.hpp) with
+/// MPI-IO, each rank its own rows (offsets, transitions, costs when every rank has them, χ,
+/// marking) at the offsets binary_plant_layout gives, rank 0 the event table, the alphabet
+/// and the header; each section's CRC-32 is the ranks' pieces joined with zlib's
+/// crc32_combine in rank order. No rank holds more than its rows. Atomic: a temporary file
+/// beside `file`, renamed by rank 0 once every rank has written. Collective; throws
+/// std::runtime_error (on every rank) when a write fails, model_error for counts the format
+/// cannot hold (binary_plant_layout::of).
+void write_binary_plant_mpi(const row_block& rows, const std::string& name,
+                            std::span<const unsigned char> alphabet,
+                            const std::filesystem::path& file);
+
+/// This rank's block of rows of a binary plant (rank_rows of its state count), read with
+/// read_binary_plant_rows: only the header, the event table and these rows are read. Throws
+/// parse_error as the binary reader does (on the ranks that find it).
+row_block read_rows(const std::filesystem::path& file, int rank, int size);
 
 }  // namespace musel::distributed

@@ -87,8 +87,8 @@ struct petsc_measure_result {
   /// costs and the maxima reduced over ranks; method is bicgstab (also under gmres, which
   /// musel's solver_method has no name for: see `ksp`).
   solve_report report;
-  std::string ksp;      ///< the KSP type PETSc used
-  int ranks = 1;        ///< MPI ranks of the solve
+  std::string ksp;             ///< the KSP type PETSc used
+  int ranks = 1;               ///< MPI ranks of the solve
   double build_seconds = 0.0;  ///< the matrix and scatter set-up, part of report.seconds
 };
 

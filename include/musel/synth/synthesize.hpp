@@ -130,8 +130,7 @@ improvement_bound largest_improvement(const automaton& plant, std::span<const do
 ///
 ///     std::size_t changed = improve_policy(g, mu, current, next, options, g.num_states());
 std::size_t improve_policy(const automaton& plant, std::span<const double> mu,
-                           std::span<const unsigned char> current,
-                           std::vector<unsigned char>& next, const synthesis_options& options,
-                           std::size_t rows);
+                           std::span<const unsigned char> current, std::vector<unsigned char>& next,
+                           const synthesis_options& options, std::size_t rows);
 
 }  // namespace musel
