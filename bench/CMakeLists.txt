@@ -24,6 +24,7 @@ if(TARGET musel_robot)
   target_include_directories(bench_testbed PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(bench_testbed PRIVATE musel::robot OpenSSL::SSL OpenSSL::Crypto)
 endif()
+musel_add_bench(bench_binary_plant bench_binary_plant.cpp)
 # The PETSc engines under mpirun (MUSEL_WITH_PETSC; bench/README.md, "PETSc engine").
 if(TARGET musel_distributed)
   add_executable(bench_petsc bench_petsc.cpp)

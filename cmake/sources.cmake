@@ -26,6 +26,7 @@ set(MUSEL_SOURCES
   src/io/costs_csv.cpp
   src/io/plant.cpp
   src/io/write.cpp
+  src/io/binary_plant.cpp
   src/io/gen.cpp
   src/io/dot.cpp
   src/io/prism.cpp
@@ -68,4 +69,5 @@ set(MUSEL_ROBOT_SOURCES
 set(MUSEL_DISTRIBUTED_SOURCES
   src/distributed/petsc.cpp
   src/distributed/compose.cpp
+  src/distributed/binary_plant_mpi.cpp
 )
