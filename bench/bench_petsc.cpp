@@ -6,6 +6,9 @@
 //                                 the largest peak resident set of a rank
 //   bench_petsc single N [K]      the same chain solved by measure() on this machine (bicgstab,
 //                                 1e-10, OpenMP threads as OMP_NUM_THREADS says)
+//   bench_petsc file PLANT.mbp    every rank reads its rows of a binary plant (read_rows) and
+//                                 solves with PETSc, as `chain`
+//   bench_petsc single-file PLANT.mbp   read_binary_plant, then measure() as `single`
 //   bench_petsc compose N         the AGV-like product (a random N-state automaton with 10
 //                                 events, out-degree 5, and its renamed copy: N² states)
 //                                 explored by compose_distributed; states/s per rank
@@ -25,6 +28,7 @@
 #include "musel/distributed/compose.hpp"
 #include "musel/distributed/petsc.hpp"
 #include "musel/generate/generate.hpp"
+#include "musel/io/binary_plant.hpp"
 #include "musel/measure/measure.hpp"
 
 using namespace musel;
@@ -93,6 +97,41 @@ automaton agv_part(std::size_t states, const std::string& prefix) {
 
 int run(int argc, char** argv, int rank, int size) {
   const std::string what = argc > 1 ? argv[1] : "";
+  if (what == "file" || what == "single-file") {
+    if (argc < 3) return 2;
+    measure_options o;
+    o.tolerance = 1e-10;
+    auto t0 = std::chrono::steady_clock::now();
+    if (what == "single-file") {
+      const automaton g = read_binary_plant(argv[2]);
+      const double read = since(t0);
+      o.method = solver_method::bicgstab;
+      const measure_result r = measure(g, o);
+      std::cout << fmt::format(
+          "engine=single states={} transitions={} read_s={:.2f} setup_s={:.3f} solve_s={:.3f} "
+          "iterations={} bound={:.3g} peak_MB={:.0f} load={:.2f}\n",
+          g.num_states(), g.num_transitions(), read, r.report.setup_seconds,
+          r.report.seconds - r.report.setup_seconds, r.report.iterations, r.report.error_bound,
+          peak_mb(), load_average());
+      return r.report.status == solve_status::converged ? 0 : 1;
+    }
+    const row_block rows = read_rows(argv[2], rank, size);
+    const double read = max_over_ranks(since(t0));
+    MPI_Barrier(MPI_COMM_WORLD);
+    const auto t1 = std::chrono::steady_clock::now();
+    const petsc_measure_result r = petsc_measure(rows, o);
+    const double wall = max_over_ranks(since(t1));
+    const double peak = max_over_ranks(peak_mb());
+    if (rank == 0)
+      std::cout << fmt::format(
+          "engine=petsc ranks={} ksp={} states={} read_s={:.2f} build_s={:.3f} setup_s={:.3f} "
+          "solve_s={:.3f} wall_s={:.3f} iterations={} bound={:.3g} max_rank_peak_MB={:.0f} "
+          "load={:.2f}\n",
+          r.ranks, r.ksp, rows.num_states, read, r.build_seconds, r.report.setup_seconds,
+          r.report.seconds - r.report.setup_seconds, wall, r.report.iterations,
+          r.report.error_bound, peak, load_average());
+    return r.report.status == solve_status::converged ? 0 : 1;
+  }
   const std::size_t n = argc > 2 ? std::stoul(argv[2]) : 1000000;
   const std::size_t k = argc > 3 ? std::stoul(argv[3]) : 10;
   if (what == "chain" || what == "single") {

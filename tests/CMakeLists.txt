@@ -177,7 +177,7 @@ if(TARGET musel_distributed)
              COMMAND ${MUSEL_MPIEXEC} --allow-run-as-root --oversubscribe -n ${ranks}
                      $<TARGET_FILE:test_distributed>)
     set_tests_properties(distributed_petsc_np${ranks} PROPERTIES TIMEOUT 300 PROCESSORS ${ranks}
-                         ENVIRONMENT "OMPI_MCA_rmaps_base_oversubscribe=1;OMP_NUM_THREADS=1")
+                         ENVIRONMENT "OMPI_MCA_rmaps_base_oversubscribe=1;OMPI_MCA_mpi_yield_when_idle=1;OMP_NUM_THREADS=1")
   endforeach()
 endif()
 # The command line's --engine petsc / --engine mpi: against the local engine under mpirun -n 2,

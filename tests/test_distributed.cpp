@@ -3,11 +3,14 @@
 // same plant (seeded), keeps its block of rows, and compares its part of the answer with the
 // single-machine answer it computes itself: μ within the sum of the two certified bounds, the
 // policy equal (or, where two actions tie, its μ within the bounds).
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <mpi.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <deque>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <tuple>
@@ -16,6 +19,7 @@
 #include "musel/distributed/compose.hpp"
 #include "musel/distributed/petsc.hpp"
 #include "musel/generate/generate.hpp"
+#include "musel/io/binary_plant.hpp"
 #include "musel/io/model_file.hpp"
 #include "musel/measure/measure.hpp"
 #include "musel/synth/synthesize.hpp"
@@ -280,6 +284,71 @@ TEST(DistributedCompose, RandomSynchronisingComponentsMatchCompose) {
     const automaton b = renamed(random_plant(9, 4, 2, 0.7, seed + 100), "b_", "c0");
     const automaton c = renamed(random_plant(7, 4, 2, 0.7, seed + 200), "c_", "u0");
     expect_same_composition({&a, &b, &c}, 1 + seed * 7, "random seed " + std::to_string(seed));
+  }
+}
+
+// A path every rank agrees on (rank 0's pid), in the build folder.
+std::filesystem::path shared_temp(const std::string& stem) {
+  long pid = rank_of() == 0 ? static_cast<long>(::getpid()) : 0;
+  MPI_Bcast(&pid, 1, MPI_LONG, 0, MPI_COMM_WORLD);
+  return std::filesystem::path(MUSEL_BINARY_DIR) / fmt::format("{}-{}.mbp", stem, pid);
+}
+
+TEST(DistributedCompose, TheBinaryPlantWrittenByAllRanksReadsBackAsTheProduct) {
+  // The AGV-like product written with MPI-IO: read_binary_plant checks every section's CRC
+  // (joined from the ranks' pieces), the layout and every index; the plant is compose()'s.
+  const automaton a = random_plant(30, 10, 5, 0.5, 3);
+  const automaton b = renamed(a, "b_");
+  const distributed_composition dist = compose_distributed({&a, &b});
+  const auto file = shared_temp("mpi-product");
+  write_binary_plant_mpi(dist.rows, dist.name, dist.alphabet, file);
+  MPI_Barrier(MPI_COMM_WORLD);
+  if (rank_of() == 0) {
+    const automaton back = read_binary_plant(file);
+    const composition single = compose({&a, &b});
+    EXPECT_TRUE(canonical_form(back) == canonical_form(single.plant));
+    EXPECT_EQ(back.alphabet(), single.plant.alphabet());
+    EXPECT_EQ(back.name(), single.plant.name());
+  }
+  // Every rank's rows read back by the row-block reader are the rows it wrote, when the
+  // blocks are the same (rank_rows of the count: the composition's blocks are not, so compare
+  // against the whole plant read once).
+  const row_block mine = read_rows(file, rank_of(), size_of());
+  const automaton whole = read_binary_plant(file);
+  const row_block expected = slice_rows(whole, mine.first, mine.last);
+  EXPECT_EQ(mine.offsets, expected.offsets);
+  EXPECT_EQ(mine.transitions, expected.transitions);
+  EXPECT_EQ(mine.chi, expected.chi);
+  EXPECT_EQ(mine.marked, expected.marked);
+  EXPECT_EQ(mine.initial, expected.initial);
+  MPI_Barrier(MPI_COMM_WORLD);
+  if (rank_of() == 0) std::filesystem::remove(file);
+}
+
+TEST(DistributedCompose, ACostedPlantWrittenByAllRanksIsMeasuredFromItsRows) {
+  // A chain with costs, sliced, written by every rank with MPI-IO, read back by blocks of rows
+  // and measured with PETSc: μ within the bounds of measure() on the chain.
+  const automaton g = random_chain(1500, 6, 0.9, 0.99, 0.3, 9);
+  const row_block rows = my_rows(g);
+  const auto file = shared_temp("mpi-chain");
+  std::vector<unsigned char> alphabet(g.events().size());
+  for (event_id e = 0; e < g.events().size(); ++e) alphabet[e] = g.in_alphabet(e) ? 1 : 0;
+  write_binary_plant_mpi(rows, g.name(), alphabet, file);
+  MPI_Barrier(MPI_COMM_WORLD);
+  const row_block back = read_rows(file, rank_of(), size_of());
+  EXPECT_EQ(back.costs, rows.costs);
+  measure_options o;
+  o.tolerance = 1e-11;
+  const petsc_measure_result pm = petsc_measure(back, o);
+  const measure_result sm = measure(g, o);
+  double worst = 0.0;
+  for (std::size_t i = 0; i < back.num_rows(); ++i)
+    worst = std::max(worst, std::abs(pm.mu[i] - sm.mu[back.first + i]));
+  EXPECT_LE(max_over_ranks(worst), pm.report.error_bound + sm.report.error_bound);
+  MPI_Barrier(MPI_COMM_WORLD);
+  if (rank_of() == 0) {
+    EXPECT_EQ(read_binary_plant(file).num_transitions(), g.num_transitions());
+    std::filesystem::remove(file);
   }
 }
 

@@ -37,29 +37,35 @@ void run_measure(const measure_args& a) {
   check_engine(a.engine);
   if (a.engine.per_rank && !a.csv) throw usage_error("--per-rank needs --csv FILE");
   check_output(a.csv, inputs_of(a.model, a.costs), a.common);
-  automaton plant = load_plant(a.model, a.costs, a.common);
-  if (plant.initial() == no_state)
-    throw model_error(a.model.string() + ": the plant has no initial state");
   terminal_progress progress("measure", !a.common.quiet);
   options.on_iteration = [&](std::size_t it, double estimate) {
     progress.count(it, options.max_iterations, "iterations",
                    fmt::format("error about {:.2g}, target {:.2g}", estimate, options.tolerance));
   };
+  automaton plant;
   measure_result r;
   if (a.engine.engine == "petsc") {
-    // Every rank has read the plant; each keeps its rows. Only rank 0 goes on to print.
-    std::optional<measure_result> root = measure_on_petsc(plant, options, a.engine, a.csv);
-    if (!root) return;
-    r = std::move(*root);
+    // Every rank reads its rows; only rank 0 goes on, to print.
+    auto run = measure_on_petsc(
+        {a.model, a.costs.has_value(), [&] { return load_plant(a.model, a.costs, a.common); }},
+        options, a.engine, a.csv);
+    if (!run) return;
+    r = std::move(run->result);
     if (a.engine.per_rank) {
       std::cout << fmt::format(
-          "{}: {} states; certified error <= {:.3g}; mu written per rank to {}.<rank>\n",
-          a.model.string(), plant.num_states(), r.report.error_bound, a.csv->string());
+          "{}: {} states; solver bicgstab (PETSc), {} iterations, certified error <= {:.3g}; mu "
+          "written per rank to {}.<rank>\n",
+          a.model.string(), run->states, r.report.iterations, r.report.error_bound,
+          a.csv->string());
       if (r.report.status != solve_status::converged)
         throw model_error("the solve did not converge");
       return;
     }
+    plant = std::move(run->plant);
   } else {
+    plant = load_plant(a.model, a.costs, a.common);
+    if (plant.initial() == no_state)
+      throw model_error(a.model.string() + ": the plant has no initial state");
     r = measure(plant, options);
   }
   progress.clear();

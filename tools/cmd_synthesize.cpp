@@ -48,9 +48,6 @@ void run_synthesize(const synthesize_args& a) {
   check_engine(a.engine);
   check_output(a.output, inputs_of(a.model, a.costs), a.common);
   check_output(a.dot, inputs_of(a.model, a.costs), a.common);
-  automaton plant = load_plant(a.model, a.costs, a.common);
-  if (plant.initial() == no_state)
-    throw model_error(a.model.string() + ": the plant has no initial state");
   // A line per policy evaluation on a terminal (they are few and each says what changed),
   // and the solver's progress within one while it runs.
   terminal_progress progress("synthesize", !a.common.quiet);
@@ -65,13 +62,20 @@ void run_synthesize(const synthesize_args& a) {
     };
   }
 
+  automaton plant;
   synthesis_result r;
   if (a.engine.engine == "petsc") {
-    // Every rank has read the plant; each keeps its rows. Only rank 0 goes on to print.
-    std::optional<synthesis_result> root = synthesize_on_petsc(plant, o, a.engine);
-    if (!root) return;
-    r = std::move(*root);
+    // Every rank reads its rows; only rank 0 goes on, to print.
+    auto run = synthesize_on_petsc(
+        {a.model, a.costs.has_value(), [&] { return load_plant(a.model, a.costs, a.common); }}, o,
+        a.engine);
+    if (!run) return;
+    plant = std::move(run->plant);
+    r = std::move(run->result);
   } else {
+    plant = load_plant(a.model, a.costs, a.common);
+    if (plant.initial() == no_state)
+      throw model_error(a.model.string() + ": the plant has no initial state");
     r = synthesize(plant, o);
   }
   progress.clear();

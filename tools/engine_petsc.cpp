@@ -51,48 +51,70 @@ void quiet_unless_root(int rank) {
   std::cout.setstate(std::ios::badbit);
   std::cerr.setstate(std::ios::badbit);
 }
+
+// This rank's rows; `whole` keeps the plant on rank 0 when it was read whole anyway.
+distributed::row_block rows_of(const plant_source& src, const distributed::petsc_session& session,
+                               automaton& whole) {
+  distributed::row_block rows;
+  if (is_binary_plant_path(src.model) && !src.costs_override) {
+    rows = distributed::read_rows(src.model, session.rank(), session.size());
+  } else {
+    whole = src.load();
+    auto [first, last] = distributed::rank_rows(whole.num_states(), session.rank(), session.size());
+    rows = distributed::slice_rows(whole, first, last);
+    if (session.rank() != 0) whole = automaton();
+  }
+  if (rows.initial == no_state)
+    throw model_error(src.model.string() + ": the plant has no initial state");
+  return rows;
+}
+
 }  // namespace
 
-std::optional<measure_result> measure_on_petsc(const automaton& plant, const measure_options& o,
-                                               const engine_options& e,
-                                               const std::optional<std::filesystem::path>& csv) {
+std::optional<petsc_run<measure_result>> measure_on_petsc(
+    const plant_source& src, const measure_options& o, const engine_options& e,
+    const std::optional<std::filesystem::path>& csv) {
   distributed::petsc_session session;
   quiet_unless_root(session.rank());
   distributed::petsc_options po;
   po.ksp = e.ksp;
-  auto [first, last] = distributed::rank_rows(plant.num_states(), session.rank(), session.size());
-  const distributed::row_block rows = distributed::slice_rows(plant, first, last);
+  petsc_run<measure_result> run;
+  const distributed::row_block rows = rows_of(src, session, run.plant);
+  run.states = rows.num_states;
   distributed::petsc_measure_result d = distributed::petsc_measure(rows, o, po);
-  measure_result r;
-  r.report = d.report;
+  run.result.report = d.report;
   if (e.per_rank && csv) {
     std::string out = "state_index,mu,chi,error_bound\n";
     for (std::size_t i = 0; i < rows.num_rows(); ++i)
-      out += fmt::format("{},{},{},{}\n", first + i, d.mu[i], rows.chi[i], d.report.error_bound);
+      out +=
+          fmt::format("{},{},{},{}\n", rows.first + i, d.mu[i], rows.chi[i], d.report.error_bound);
     write_file_atomically(csv->string() + "." + std::to_string(session.rank()), out);
     if (session.rank() != 0) return std::nullopt;
-    r.mu = std::move(d.mu);
-    return r;
+    run.result.mu = std::move(d.mu);
+    return run;
   }
-  r.mu = distributed::gather_on_root(d.mu);
+  run.result.mu = distributed::gather_on_root(d.mu);
   if (session.rank() != 0) return std::nullopt;
-  return r;
+  if (run.plant.num_states() != rows.num_states) run.plant = src.load();
+  return run;
 }
 
-std::optional<synthesis_result> synthesize_on_petsc(const automaton& plant,
-                                                    const synthesis_options& o,
-                                                    const engine_options& e) {
+std::optional<petsc_run<synthesis_result>> synthesize_on_petsc(const plant_source& src,
+                                                               const synthesis_options& o,
+                                                               const engine_options& e) {
   distributed::petsc_session session;
   quiet_unless_root(session.rank());
   distributed::petsc_options po;
   po.ksp = e.ksp;
-  auto [first, last] = distributed::rank_rows(plant.num_states(), session.rank(), session.size());
-  const distributed::row_block rows = distributed::slice_rows(plant, first, last);
+  petsc_run<synthesis_result> run;
+  const distributed::row_block rows = rows_of(src, session, run.plant);
+  run.states = rows.num_states;
   distributed::petsc_synthesis_result d = distributed::petsc_synthesize(rows, o, po);
   std::vector<double> mu = distributed::gather_on_root(d.mu);
   std::vector<unsigned char> enabled = distributed::gather_on_root(d.enabled);
   if (session.rank() != 0) return std::nullopt;
-  synthesis_result r;
+  if (run.plant.num_states() != rows.num_states) run.plant = src.load();
+  synthesis_result& r = run.result;
   r.rule = o.rule;
   r.conv = o.conv;
   r.single = o.single;
@@ -105,8 +127,9 @@ std::optional<synthesis_result> synthesize_on_petsc(const automaton& plant,
   r.certificate_state = d.certificate_state;
   r.last_solve = d.last_solve;
   r.warnings = std::move(d.warnings);
-  return r;
+  return run;
 }
+
 std::optional<mpi_compose_summary> compose_on_mpi(
     const std::vector<automaton>& parts, const std::optional<std::filesystem::path>& output,
     std::size_t max_states, const common_options& common) {
@@ -145,15 +168,16 @@ std::optional<mpi_compose_summary> compose_on_mpi(const std::vector<automaton>&,
   return std::nullopt;
 }
 
-std::optional<measure_result> measure_on_petsc(const automaton&, const measure_options&,
-                                               const engine_options& e,
-                                               const std::optional<std::filesystem::path>&) {
+std::optional<petsc_run<measure_result>> measure_on_petsc(
+    const plant_source&, const measure_options&, const engine_options& e,
+    const std::optional<std::filesystem::path>&) {
   check_engine(e);
   return std::nullopt;
 }
 
-std::optional<synthesis_result> synthesize_on_petsc(const automaton&, const synthesis_options&,
-                                                    const engine_options& e) {
+std::optional<petsc_run<synthesis_result>> synthesize_on_petsc(const plant_source&,
+                                                               const synthesis_options&,
+                                                               const engine_options& e) {
   check_engine(e);
   return std::nullopt;
 }

@@ -4,6 +4,7 @@
 // naming the option. Under mpirun every rank runs the command; rank 0 gets the gathered result
 // and prints it as the single-machine engine would, the other ranks print nothing.
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 
@@ -31,18 +32,36 @@ void add_engine_options(CLI::App& cmd, engine_options& e, bool per_rank);
 /// in a build without it.
 void check_engine(const engine_options& e);
 
-/// μ of `plant` (every rank has read it) on the ranks of mpirun: rank 0 returns μ of every
-/// state; the other ranks return nothing and their output is silenced. With per_rank and a
-/// csv path, every rank writes its rows to <csv>.<rank> and rank 0 returns only its own part
-/// in `mu` (the report is global).
-std::optional<measure_result> measure_on_petsc(const automaton& plant, const measure_options& o,
-                                               const engine_options& e,
-                                               const std::optional<std::filesystem::path>& csv);
+/// Where the ranks get their rows: a binary plant (.mbp) without --costs is read by blocks of
+/// rows, each rank its own (read_rows); any other model is read whole by `load` on every rank
+/// and sliced. Rank 0 reads the whole plant after the solve when it gathers the results (for
+/// names and the single-machine output formats).
+struct plant_source {
+  std::filesystem::path model;
+  bool costs_override = false;
+  std::function<automaton()> load;
+};
+
+/// What rank 0 gets back: the plant (empty under --per-rank for a binary plant), the result
+/// (μ of every state, or with --per-rank of rank 0's rows only) and the plant's state count.
+template <class Result>
+struct petsc_run {
+  automaton plant;
+  Result result;
+  std::size_t states = 0;
+};
+
+/// μ on the ranks of mpirun: rank 0 returns the run, the other ranks return nothing and their
+/// output is silenced. With per_rank and a csv path every rank writes its rows to
+/// <csv>.<rank> (state_index,mu,chi,error_bound).
+std::optional<petsc_run<measure_result>> measure_on_petsc(
+    const plant_source& src, const measure_options& o, const engine_options& e,
+    const std::optional<std::filesystem::path>& csv);
 
 /// Policy iteration on the ranks; rank 0 returns the whole result (policy and μ gathered).
-std::optional<synthesis_result> synthesize_on_petsc(const automaton& plant,
-                                                    const synthesis_options& o,
-                                                    const engine_options& e);
+std::optional<petsc_run<synthesis_result>> synthesize_on_petsc(const plant_source& src,
+                                                               const synthesis_options& o,
+                                                               const engine_options& e);
 
 /// What `compose --engine mpi` tells rank 0.
 struct mpi_compose_summary {

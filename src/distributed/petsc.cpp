@@ -487,6 +487,13 @@ automaton local_automaton(const row_block& rows, const ghosts& g) {
   return automaton::from_parts(std::move(p));
 }
 
+// Every rank's rows carry costs, or every rank throws.
+void require_costs(const row_block& rows) {
+  int missing = rows.costs.size() != rows.transitions.size() ? 1 : 0, any = 0;
+  MPI_Allreduce(&missing, &any, 1, MPI_INT, MPI_MAX, world());
+  if (any) throw model_error("no event costs: the measure needs a cost on every transition");
+}
+
 }  // namespace
 
 petsc_session::petsc_session() {
@@ -515,8 +522,6 @@ row_block slice_rows(const automaton& g, std::size_t first, std::size_t last) {
   if (first > last || last > g.num_states())
     throw model_error(
         fmt::format("rows [{}, {}) outside a {}-state plant", first, last, g.num_states()));
-  if (!g.has_costs() && g.num_transitions() > 0)
-    throw model_error("no event costs: the measure needs a cost on every transition");
   row_block b;
   b.num_states = g.num_states();
   b.first = first;
@@ -543,6 +548,7 @@ row_block slice_rows(const automaton& g, std::size_t first, std::size_t last) {
 petsc_measure_result petsc_measure(const row_block& rows, const measure_options& options,
                                    const petsc_options& petsc) {
   const auto t0 = std::chrono::steady_clock::now();
+  require_costs(rows);
   petsc_system sys(rows, petsc);
   sys.one_shot_ = true;
   petsc_measure_result r = sys.solve({rows.costs, {}, rows.chi}, options.warm_start, options);
@@ -555,6 +561,7 @@ petsc_synthesis_result petsc_synthesize(const row_block& rows, const synthesis_o
                                         const petsc_options& petsc) {
   if (!(options.tolerance >= 0.0))
     throw model_error("synthesis tolerance must be a non-negative number");
+  require_costs(rows);
   petsc_synthesis_result out;
   out.ranks = comm_size();
   const double tol = options.tolerance;

@@ -24,7 +24,7 @@ TWO = ROOT / "tests" / "data" / "yaml" / "two-component.yaml"
 TWO_COSTS = ROOT / "tests" / "data" / "yaml" / "two-component-costs.csv"
 failures = []
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-           OMP_NUM_THREADS="1", MUSEL_PROGRESS="never")
+           OMPI_MCA_mpi_yield_when_idle="1", OMP_NUM_THREADS="1", MUSEL_PROGRESS="never")
 
 
 def run(args, expect=0):
@@ -79,7 +79,7 @@ def present(musel, mpirun):
                   f"{model}: mu(initial) {ds['mu_initial']} against {ls['mu_initial']}")
     # Text output only from rank 0: one header line, as the local engine's.
     p = run([*mpi, "measure", ROBOT, "--costs", ROBOT_COSTS, "--engine", "petsc"])
-    check(p.stdout.count("states,") == 0 and p.stdout.count(" states, ") == 1,
+    check(p.stdout.count(" states, ") == 1,
           f"measure text printed {p.stdout.count(' states, ')} headers (rank 0 only expected)")
     with tempfile.TemporaryDirectory() as tmp:
         csv = pathlib.Path(tmp) / "mu.csv"

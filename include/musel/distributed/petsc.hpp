@@ -67,8 +67,8 @@ struct row_block {
 /// most, rank 0 first.
 std::pair<std::size_t, std::size_t> rank_rows(std::size_t n, int rank, int size);
 
-/// Rows [first, last) of g (copied). Throws model_error for a range outside g or a plant
-/// without costs.
+/// Rows [first, last) of g (copied; costs empty when g has none). Throws model_error for a
+/// range outside g.
 row_block slice_rows(const automaton& g, std::size_t first, std::size_t last);
 
 /// Extra knobs of the PETSc solve.
@@ -96,7 +96,8 @@ struct petsc_measure_result {
 /// [0, num_states) in rank order) and gets μ of its rows. The matrix I − Π is a MATMPIAIJ
 /// preallocated from the rows' lengths; options.tolerance is the certified error target
 /// (method, direct_limit and on_iteration are not used). Collective; throws model_error for
-/// invalid costs (on every rank, naming the state) and std::runtime_error when PETSc fails.
+/// missing or invalid costs (on every rank, naming the state) and std::runtime_error when
+/// PETSc fails.
 petsc_measure_result petsc_measure(const row_block& rows, const measure_options& options = {},
                                    const petsc_options& petsc = {});
 
