@@ -12,6 +12,7 @@
 //   bench_petsc compose N         the AGV-like product (a random N-state automaton with 10
 //                                 events, out-degree 5, and its renamed copy: N² states)
 //                                 explored by compose_distributed; states/s per rank
+//   bench_petsc compose-single N  the same product by compose() (names off), for comparison
 //
 // Each prints one line of `key=value` fields, for bench/README.md.
 #include <fmt/format.h>
@@ -172,6 +173,20 @@ int run(int argc, char** argv, int rank, int size) {
           r.report.seconds - r.report.setup_seconds, wall, r.report.iterations,
           r.report.error_bound, peak, load_average());
     return r.report.status == solve_status::converged ? 0 : 1;
+  }
+  if (what == "compose-single") {
+    const automaton a = agv_part(n, "a"), b = agv_part(n, "b");
+    compose_options co;
+    co.name_states = false;
+    const auto t0 = std::chrono::steady_clock::now();
+    const composition c = compose({&a, &b}, co);
+    const double wall = since(t0);
+    std::cout << fmt::format(
+        "engine=compose states={} transitions={} wall_s={:.2f} states_per_s={:.3g} "
+        "peak_MB={:.0f} load={:.2f}\n",
+        c.plant.num_states(), c.plant.num_transitions(), wall,
+        static_cast<double>(c.plant.num_states()) / wall, peak_mb(), load_average());
+    return 0;
   }
   if (what == "compose") {
     const automaton a = agv_part(n, "a"), b = agv_part(n, "b");
