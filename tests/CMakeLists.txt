@@ -177,3 +177,38 @@ endif()
 if(TARGET musel_view_bundle)
   add_test(NAME web_sse_parser COMMAND ${MUSEL_NODE} ${PROJECT_SOURCE_DIR}/web/test/sse.test.mjs)
 endif()
+# The PETSc engines (MUSEL_WITH_PETSC) on 1, 2 and 3 MPI ranks, against the single-machine
+# solvers (tests/test_distributed.cpp).
+if(TARGET musel_distributed)
+  add_executable(test_distributed test_distributed.cpp)
+  target_link_libraries(test_distributed PRIVATE musel::distributed musel::musel GTest::gtest
+                                                 MPI::MPI_CXX fmt::fmt)
+  target_compile_options(test_distributed PRIVATE ${MUSEL_WARNINGS})
+  target_include_directories(test_distributed PRIVATE ${PROJECT_SOURCE_DIR}/src
+                                                      ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(test_distributed PRIVATE
+    MUSEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    MUSEL_SHARED_DIR="${MUSEL_SHARED_DIR}"
+    MUSEL_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  foreach(ranks 1 2 3)
+    add_test(NAME distributed_petsc_np${ranks}
+             COMMAND ${MUSEL_MPIEXEC} --allow-run-as-root --oversubscribe -n ${ranks}
+                     $<TARGET_FILE:test_distributed>)
+    set_tests_properties(distributed_petsc_np${ranks} PROPERTIES TIMEOUT 300 PROCESSORS ${ranks}
+                         ENVIRONMENT "OMPI_MCA_rmaps_base_oversubscribe=1;OMPI_MCA_mpi_yield_when_idle=1;OMP_NUM_THREADS=1")
+  endforeach()
+endif()
+# The command line's --engine petsc / --engine mpi: against the local engine under mpirun -n 2,
+# or, in a build without MUSEL_WITH_PETSC, exit 2 naming the option (make test-core).
+if(TARGET musel_cli)
+  if(TARGET musel_distributed)
+    add_test(NAME cli_petsc_engine
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_petsc_engine.py
+                     present $<TARGET_FILE:musel_cli> ${MUSEL_MPIEXEC})
+    set_tests_properties(cli_petsc_engine PROPERTIES TIMEOUT 300 PROCESSORS 2)
+  else()
+    add_test(NAME cli_petsc_engine
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_petsc_engine.py
+                     absent $<TARGET_FILE:musel_cli>)
+  endif()
+endif()

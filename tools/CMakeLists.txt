@@ -27,6 +27,7 @@ add_executable(musel_cli
   cmd_export.cpp
   cmd_identify.cpp
   cmd_serve.cpp
+  engine_petsc.cpp
   cmd_generate.cpp
 )
 set_target_properties(musel_cli PROPERTIES OUTPUT_NAME musel)
@@ -37,5 +38,9 @@ if(MUSEL_BUILD_ROBOT)
   target_sources(musel_cli PRIVATE cmd_robot.cpp cmd_paper.cpp cmd_testbed.cpp)
   target_link_libraries(musel_cli PRIVATE musel::robot)
   target_compile_definitions(musel_cli PRIVATE MUSEL_WITH_ROBOT=1)
+endif()
+if(TARGET musel_distributed)
+  target_link_libraries(musel_cli PRIVATE musel::distributed)
+  target_compile_definitions(musel_cli PRIVATE MUSEL_WITH_PETSC=1)
 endif()
 install(TARGETS musel_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
