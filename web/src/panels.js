@@ -45,7 +45,7 @@ export class performance_panel {
     setText(this.mu, fmt(perf.mu_initial, 4));
     const markers = (redesigns || []).filter((r) => r.generation !== null && r.generation !== undefined)
       .map((r) => ({ x: r.mission, label: `gen ${r.generation}` }));
-    this.chart.set(perf.generations.map((g) => ({ label: `gen ${g.generation} (${g.name})`, points: g.points })), markers);
+    this.chart.set(perf.generations.map((g) => ({ label: g.name ? `gen ${g.generation} (${g.name})` : `gen ${g.generation}`, points: g.points })), markers);
   }
 }
 
