@@ -379,19 +379,32 @@ TEST(HttpView, TheStreamSendsTheFleetAndAnUpdateWhenARobotMoves) {
     EXPECT_EQ(updates[0]["fleet"]["sessions"].size(), 1u);
     EXPECT_EQ(updates[0]["fleet"]["sessions"][0]["state"], "base|full|ok");
   }
-  const auto t0 = std::chrono::steady_clock::now();
-  const dcm_reply moved = a.report("start_mission");
-  ASSERT_TRUE(wait_for(2));
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::size_t before = 0;
   {
     std::lock_guard lock(m);
-    const json& u = updates.back();
-    EXPECT_GT(u["seq"].get<std::uint64_t>(), updates[0]["seq"].get<std::uint64_t>());
-    EXPECT_NE(std::find(u["changed"].begin(), u["changed"].end(), "fleet"), u["changed"].end());
-    EXPECT_EQ(u["fleet"]["sessions"][0]["state"], moved.state_name);
+    before = updates.size();
   }
-  EXPECT_LT(seconds, 1.0);  // an update within a few periods of 100 ms
+  const dcm_reply moved = a.report("start_mission");
+  // The update that carries the move: other updates (the figures' announcements) may come
+  // first, so wait for it rather than for the next one (up to 3 s: a liveness bound, not a
+  // timing target, which bench_http_view measures).
+  bool seen = false;
+  for (int k = 0; k < 300 && !seen; ++k) {
+    {
+      std::lock_guard lock(m);
+      for (std::size_t i = before; i < updates.size() && !seen; ++i) {
+        const json& u = updates[i];
+        seen = u["fleet"]["sessions"][0]["state"] == moved.state_name;
+        if (seen) {
+          EXPECT_GT(u["seq"].get<std::uint64_t>(), updates[0]["seq"].get<std::uint64_t>());
+          EXPECT_NE(std::find(u["changed"].begin(), u["changed"].end(), "fleet"),
+                    u["changed"].end());
+        }
+      }
+    }
+    if (!seen) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_TRUE(seen) << "no update with the state '" << moved.state_name << "' within 3 s";
   done = true;
   a.reset(2);  // one more update, so the reader's callback returns false
   reader.join();
