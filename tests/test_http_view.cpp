@@ -700,7 +700,9 @@ TEST(HttpView, AHundredStreamsComeAndGoWithoutLeaksAndTheRobotsCarryOn) {
             << " -> " << count_entries("/proc/self/fd") << ", RSS " << rss0 << " -> "
             << resident_kib() << " KiB; robots: " << robot_events << " events, " << robot_errors
             << " refused\n";
-  EXPECT_GE(per_page, 5.0);  // robots move all the time: an update every period or two
+  // Every page keeps getting updates (robots move all the time); the rate itself (at least 5
+  // a second at 50 robots and 10 pages) is bench_http_view's, not a test's.
+  EXPECT_GE(per_page, 1.0);
   // The robots' threads are gone too; the pool's threads stay, so the count is the same.
   EXPECT_LE(count_entries("/proc/self/task"), threads0);
   EXPECT_LE(count_entries("/proc/self/fd"), fds0);
