@@ -51,11 +51,13 @@ void expect_same(const automaton& a, const automaton& b, const std::string& what
   EXPECT_EQ(a.has_costs(), b.has_costs());
   // Bitwise: -0.0 and every last bit survive.
   ASSERT_EQ(a.costs().size(), b.costs().size());
-  if (a.has_costs())
+  if (a.has_costs()) {
     EXPECT_EQ(std::memcmp(a.costs().data(), b.costs().data(), a.costs().size_bytes()), 0);
+  }
   ASSERT_EQ(a.chi().size(), b.chi().size());
-  if (a.num_states() > 0)
+  if (a.num_states() > 0) {
     EXPECT_EQ(std::memcmp(a.chi().data(), b.chi().data(), a.chi().size_bytes()), 0);
+  }
   for (state_id s = 0; s < a.num_states(); ++s) EXPECT_EQ(a.marked(s), b.marked(s)) << s;
   EXPECT_EQ(a.has_state_names(), b.has_state_names());
   EXPECT_EQ(a.state_names(), b.state_names());

@@ -38,67 +38,6 @@ struct component {
   std::vector<unsigned char> marked;
 };
 
-// The result's event table and, for each part, where its events went (empty when the parts
-// share one table and nothing moves).
-struct event_merge {
-  event_table_ptr table;
-  std::vector<std::vector<event_id>> to_result;
-};
-
-event_merge merge_events(std::span<const automaton* const> parts) {
-  event_merge m;
-  const bool shared = std::all_of(parts.begin(), parts.end(), [&](const automaton* g) {
-    return g->events_ptr() == parts.front()->events_ptr();
-  });
-  if (shared) {
-    m.table = parts.front()->events_ptr();
-    return m;
-  }
-  std::unordered_map<std::string_view, event_id> index;
-  std::vector<std::string_view> names;
-  std::vector<unsigned char> in_table_controllable;
-  // First part (1-based, 0 = none) that uses the event controllable / uncontrollable.
-  std::vector<std::size_t> used_controllable, used_uncontrollable;
-  m.to_result.resize(parts.size());
-  for (std::size_t i = 0; i < parts.size(); ++i) {
-    const automaton& g = *parts[i];
-    const event_table& t = g.events();
-    auto& map = m.to_result[i];
-    map.resize(t.size());
-    for (event_id e = 0; e < t.size(); ++e) {
-      auto [it, fresh] = index.try_emplace(t.name(e), static_cast<event_id>(names.size()));
-      if (fresh) {
-        names.push_back(t.name(e));
-        in_table_controllable.push_back(0);
-        used_controllable.push_back(0);
-        used_uncontrollable.push_back(0);
-      }
-      const event_id r = it->second;
-      map[e] = r;
-      if (t.controllable(e)) in_table_controllable[r] = 1;
-      if (g.in_alphabet(e)) {
-        auto& first = t.controllable(e) ? used_controllable[r] : used_uncontrollable[r];
-        if (first == 0) first = i + 1;
-      }
-    }
-  }
-  auto table = std::make_shared<event_table>();
-  for (event_id r = 0; r < names.size(); ++r) {
-    const std::size_t c = used_controllable[r], u = used_uncontrollable[r];
-    if (c != 0 && u != 0) {
-      throw model_error(fmt::format(
-          "event '{}' is controllable in {} and uncontrollable in {}; composed parts must agree",
-          names[r], part_label(*parts[c - 1], c - 1), part_label(*parts[u - 1], u - 1)));
-    }
-    // The parts that synchronise on an event decide its flag; a table that merely lists the
-    // event without using it only counts when no part uses it.
-    const bool controllable = c != 0 || (u == 0 && in_table_controllable[r] != 0);
-    table->add(names[r], controllable);
-  }
-  m.table = std::move(table);
-  return m;
-}
-
 using detail::fmix64;
 
 // Two 32-bit components per round, so a pair is hashed by one bijective mix (no collisions
@@ -368,6 +307,60 @@ struct explorer {
 };
 
 }  // namespace
+
+event_merge merge_events(std::span<const automaton* const> parts) {
+  event_merge m;
+  const bool shared = std::all_of(parts.begin(), parts.end(), [&](const automaton* g) {
+    return g->events_ptr() == parts.front()->events_ptr();
+  });
+  if (shared) {
+    m.table = parts.front()->events_ptr();
+    return m;
+  }
+  std::unordered_map<std::string_view, event_id> index;
+  std::vector<std::string_view> names;
+  std::vector<unsigned char> in_table_controllable;
+  // First part (1-based, 0 = none) that uses the event controllable / uncontrollable.
+  std::vector<std::size_t> used_controllable, used_uncontrollable;
+  m.to_result.resize(parts.size());
+  for (std::size_t i = 0; i < parts.size(); ++i) {
+    const automaton& g = *parts[i];
+    const event_table& t = g.events();
+    auto& map = m.to_result[i];
+    map.resize(t.size());
+    for (event_id e = 0; e < t.size(); ++e) {
+      auto [it, fresh] = index.try_emplace(t.name(e), static_cast<event_id>(names.size()));
+      if (fresh) {
+        names.push_back(t.name(e));
+        in_table_controllable.push_back(0);
+        used_controllable.push_back(0);
+        used_uncontrollable.push_back(0);
+      }
+      const event_id r = it->second;
+      map[e] = r;
+      if (t.controllable(e)) in_table_controllable[r] = 1;
+      if (g.in_alphabet(e)) {
+        auto& first = t.controllable(e) ? used_controllable[r] : used_uncontrollable[r];
+        if (first == 0) first = i + 1;
+      }
+    }
+  }
+  auto table = std::make_shared<event_table>();
+  for (event_id r = 0; r < names.size(); ++r) {
+    const std::size_t c = used_controllable[r], u = used_uncontrollable[r];
+    if (c != 0 && u != 0) {
+      throw model_error(fmt::format(
+          "event '{}' is controllable in {} and uncontrollable in {}; composed parts must agree",
+          names[r], part_label(*parts[c - 1], c - 1), part_label(*parts[u - 1], u - 1)));
+    }
+    // The parts that synchronise on an event decide its flag; a table that merely lists the
+    // event without using it only counts when no part uses it.
+    const bool controllable = c != 0 || (u == 0 && in_table_controllable[r] != 0);
+    table->add(names[r], controllable);
+  }
+  m.table = std::move(table);
+  return m;
+}
 
 composition compose(std::span<const automaton* const> parts, const compose_options& options) {
   if (parts.empty()) throw model_error("compose: no automata given");

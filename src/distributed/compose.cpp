@@ -42,63 +42,6 @@ int owner_of(std::uint64_t h, int size) {
   return static_cast<int>(fmix64(h ^ 0x9e3779b97f4a7c15ULL) % static_cast<std::uint64_t>(size));
 }
 
-std::string part_label(const automaton& g, std::size_t i) {
-  return g.name().empty() ? fmt::format("part {}", i + 1) : fmt::format("'{}'", g.name());
-}
-
-// One event table for the product: the parts' own when they share it, else the union by
-// name, checked as compose() checks it (parts whose alphabets hold an event agree on its
-// controllability; an event in no alphabet is controllable if any table says so).
-struct merged_events {
-  event_table_ptr table;
-  std::vector<std::vector<event_id>> to_result;  // empty when shared
-};
-
-merged_events merge(std::span<const automaton* const> parts) {
-  merged_events m;
-  if (std::all_of(parts.begin(), parts.end(),
-                  [&](const automaton* g) { return g->events_ptr() == parts[0]->events_ptr(); })) {
-    m.table = parts[0]->events_ptr();
-    return m;
-  }
-  std::unordered_map<std::string_view, event_id> index;
-  std::vector<std::string_view> names;
-  std::vector<unsigned char> listed_controllable;
-  std::vector<std::size_t> used_c, used_u;
-  m.to_result.resize(parts.size());
-  for (std::size_t i = 0; i < parts.size(); ++i) {
-    const event_table& t = parts[i]->events();
-    m.to_result[i].resize(t.size());
-    for (event_id e = 0; e < t.size(); ++e) {
-      auto [it, fresh] = index.try_emplace(t.name(e), static_cast<event_id>(names.size()));
-      if (fresh) {
-        names.push_back(t.name(e));
-        listed_controllable.push_back(0);
-        used_c.push_back(0);
-        used_u.push_back(0);
-      }
-      const event_id r = it->second;
-      m.to_result[i][e] = r;
-      if (t.controllable(e)) listed_controllable[r] = 1;
-      if (parts[i]->in_alphabet(e)) {
-        auto& first = t.controllable(e) ? used_c[r] : used_u[r];
-        if (first == 0) first = i + 1;
-      }
-    }
-  }
-  auto table = std::make_shared<event_table>();
-  for (event_id r = 0; r < names.size(); ++r) {
-    if (used_c[r] != 0 && used_u[r] != 0)
-      throw model_error(fmt::format(
-          "event '{}' is controllable in {} and uncontrollable in {}; composed parts must agree",
-          names[r], part_label(*parts[used_c[r] - 1], used_c[r] - 1),
-          part_label(*parts[used_u[r] - 1], used_u[r] - 1)));
-    table->add(names[r], used_c[r] != 0 || (used_u[r] == 0 && listed_controllable[r] != 0));
-  }
-  m.table = std::move(table);
-  return m;
-}
-
 struct part {
   std::span<const std::uint64_t> offsets;
   std::vector<transition> trans;  // events in the product's table, sorted within each row
@@ -204,7 +147,7 @@ distributed_composition compose_distributed(std::span<const automaton* const> pa
     if (parts_in[i] == nullptr) throw model_error(fmt::format("compose: part {} is null", i + 1));
   const int rank = rank_in_world(), size = size_of_world();
   const std::size_t n = parts_in.size();
-  merged_events me = merge(parts_in);
+  event_merge me = merge_events(parts_in);
   const std::size_t num_events = me.table->size();
   std::vector<std::uint32_t> need(num_events, 0);
   distributed_composition out;

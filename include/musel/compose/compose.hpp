@@ -43,6 +43,16 @@ struct composition {
   std::span<const state_id> tuple(state_id s) const { return {origin.data() + s * arity, arity}; }
 };
 
+/// The event table of a product and, for each part, where its events went (`to_result[i][e]`
+/// is part i's event e in `table`; `to_result` is empty when the parts share one table). Parts
+/// with different tables are merged by name, checked as compose() documents below; the
+/// distributed composition (musel::distributed) merges with the same function.
+struct event_merge {
+  event_table_ptr table;
+  std::vector<std::vector<event_id>> to_result;
+};
+event_merge merge_events(std::span<const automaton* const> parts);
+
 /// Synchronous composition: an event in several alphabets occurs only when all of those
 /// components allow it; others interleave. Only accessible states are created. Parts with
 /// different event tables are merged by event name; the parts whose alphabets hold an event
