@@ -149,6 +149,9 @@ if(MUSEL_BUILD_ROBOT)
   musel_add_robot_test(test_paper test_paper.cpp)
   musel_add_robot_test(test_enki test_enki.cpp)
   musel_add_robot_test(test_testbed test_testbed.cpp)
+  # The live view's arena: poses over the protocol, /api/arena, the test bed's view.
+  musel_add_robot_test(test_live_arena test_live_arena.cpp)
+  target_link_libraries(test_live_arena PRIVATE PkgConfig::HTTPLIB)
   musel_add_robot_test(test_experiment_adapt test_experiment_adapt.cpp)
   # TLS end to end (a fleet's missions over TLS); its certificates are made with OpenSSL.
   musel_add_robot_test(test_tls test_tls.cpp)

@@ -6,10 +6,12 @@
 
 #include "commands.hpp"
 #include "common.hpp"
+#include "musel/dcm/http_view.hpp"
 #include "musel/error.hpp"
 #include "musel/io/identification.hpp"
 #include "musel/robot/report/paper.hpp"
 #include "progress.hpp"
+#include "view_assets.hpp"
 
 namespace musel::cli {
 
@@ -28,6 +30,7 @@ struct paper_args {
   std::optional<std::filesystem::path> arena_drift;
   bool no_adaptation = false;
   std::size_t stationary_missions = paper_options{}.adaptation_stationary_missions;
+  std::optional<std::string> live;
   common_options common;
 };
 
@@ -54,6 +57,31 @@ void run_paper_command(const paper_args& a) {
         fmt::format("{}: no plant.yaml there (run from the repository root, or "
                     "pass --robot DIR)",
                     a.robot.generic_string()));
+  if (a.live) {
+    if (o.engine != paper_engine::enki) throw usage_error("--live needs --engine enki");
+    // Port 0 (a free port, printed) is allowed, as for musel serve --http.
+    const std::string& text = *a.live;
+    const bool any_port = text.size() > 2 && text.compare(text.size() - 2, 2, ":0") == 0;
+    auto [host, port] =
+        any_port ? parse_address(text.substr(0, text.size() - 1) + "1", "--live HOST:PORT")
+                 : parse_address(text, "--live HOST:PORT");
+    if (any_port) port = 0;
+    http_view_options v;
+    v.host = host;
+    v.port = port;
+    v.assets = view_assets();
+    try {
+      http_view::check(v);
+    } catch (const std::runtime_error& e) {
+      throw usage_error(fmt::format("--live: {}", e.what()));
+    }
+    o.live = std::move(v);
+    // Always said, on stderr (with port 0 it is the only way to learn the port).
+    o.on_live = [](const std::string& h, std::uint16_t p, std::size_t n) {
+      std::cerr << fmt::format("musel: paper: live view on http://{}:{}/ (the test bed's DCM {})\n",
+                               h, p, n);
+    };
+  }
   o.adaptation = !a.no_adaptation;
   o.adaptation_stationary_missions = a.stationary_missions;
   if (a.drift_scenario) {
@@ -149,6 +177,10 @@ void register_paper(CLI::App& app) {
                    "none)",
                    0, 10000000)
       ->capture_default_str();
+  cmd->add_option("--live", a->live,
+                  "With --engine enki: serve the live view (musel serve --http's page, with the "
+                  "arena) of the test bed's DCMs on HOST:PORT (loopback only; port 0: a free "
+                  "one, printed)");
   add_output_options(*cmd, a->common, false);
   add_common_options(*cmd, a->common);
   cmd->callback([a] { run_paper_command(*a); });

@@ -365,15 +365,23 @@ dcm_reply tcp_link::reset(std::uint64_t seed) {
   return call(dump(json{{"type", "reset"}, {"seed", seed}}));
 }
 
+void tcp_link::pose(const dcm_pose& where) {
+  pose_ = where;
+}
+
 dcm_reply tcp_link::report(std::string_view event, std::span<const std::string> offered) {
   json j{{"type", "event"}, {"event", std::string(event)}};
   if (!offered.empty()) j["offered"] = offer_json(offered);
+  if (pose_) j["pose"] = {{"x", pose_->x}, {"y", pose_->y}, {"angle", pose_->angle}};
+  pose_.reset();
   return call(dump(j));
 }
 
 dcm_reply tcp_link::decide(std::span<const std::string> offered) {
   json j{{"type", "decide"}};
   if (!offered.empty()) j["offered"] = offer_json(offered);
+  if (pose_) j["pose"] = {{"x", pose_->x}, {"y", pose_->y}, {"angle", pose_->angle}};
+  pose_.reset();
   return call(dump(j));
 }
 

@@ -164,10 +164,16 @@ struct http_view::impl {
                                            .count()) /
                        1000.0 -
                    d.live()->seconds();
+    if (o.arena) {
+      json a = json::parse(*o.arena, nullptr, false);
+      if (!a.is_object()) throw std::invalid_argument("http_view: the arena is not a JSON object");
+      arena = std::move(a);
+    }
   }
 
   dcm& d;
   http_view_options o;
+  std::optional<json> arena;  // the static geometry
   std::unique_ptr<httplib::Server> svr;
   std::thread listener;
   std::thread broadcaster;
@@ -276,6 +282,23 @@ struct http_view::impl {
            {"generation", s.generation}});
     }
     return json{{"time", f.time}, {"sessions", std::move(sessions)}};
+  }
+
+  // The arena's geometry with the robots that reported a pose, by session.
+  json arena_json(const live_fleet& f) const {
+    json j = *arena;
+    json robots = json::array();
+    for (const live_session& s : f.sessions)
+      if (s.pose)
+        robots.push_back({{"session", s.id},
+                          {"name", s.robot},
+                          {"x", s.pose->x},
+                          {"y", s.pose->y},
+                          {"angle", s.pose->angle},
+                          {"state", d.plant().state_name(s.state)}});
+    j["time"] = f.time;
+    j["robots"] = std::move(robots);
+    return j;
   }
 
   const std::string& plant_json() {
@@ -504,7 +527,7 @@ struct http_view::impl {
       std::uint64_t seen = 0;
       clock_type::time_point last{};
     };
-    topic fleet, supervisor, identification, performance, adaptation;
+    topic fleet, supervisor, identification, performance, adaptation, arena_topic;
     const auto every = std::chrono::seconds(1);
     std::unique_lock lock(sm);
     while (!stopping) {
@@ -527,6 +550,8 @@ struct http_view::impl {
       announce(performance, m, "performance", every);
       announce(supervisor, gen, "supervisor", {});
       if (d.adaptive()) announce(adaptation, m * 1'000'003 + gen, "adaptation", every);
+      // The robots' poses arrive with their events: the arena changes with the fleet.
+      if (arena) announce(arena_topic, f, "arena", {});
       if (changed.empty()) continue;
       lock.unlock();
       std::string text = update_text(seq + 1, changed);  // seq changes on this thread only
@@ -563,8 +588,10 @@ struct http_view::impl {
               c->first = false;
               c->seq = seq;
               lock.unlock();
-              text = update_text(c->seq, {"fleet", "plant", "supervisor", "identification",
-                                          "performance", "adaptation"});
+              std::vector<std::string> all{"fleet",          "plant",       "supervisor",
+                                           "identification", "performance", "adaptation"};
+              if (arena) all.push_back("arena");
+              text = update_text(c->seq, all);
             } else {
               const bool news =
                   scv.wait_for(lock, o.heartbeat, [&] { return stopping || seq != c->seq; });
@@ -736,11 +763,11 @@ struct http_view::impl {
     s.Get("/api/adaptation",
           api([this](auto&, auto& res, dcm_role) { send_json(res, adaptation_json()); }));
     s.Get("/api/arena", api([this](auto&, auto& res, dcm_role) {
-            if (!o.arena)
+            if (!arena)
               return send_error(res, 404,
                                 "no arena: this DCM serves no physical experiment (musel paper "
                                 "--engine enki --live)");
-            res.set_content(o.arena(), "application/json");
+            send_json(res, arena_json(d.live()->fleet()));
           }));
     s.Get("/api/stream", api([this](auto& req, auto& res, dcm_role) { stream(req, res); }));
     s.Get("/api/operator/supervisors",

@@ -26,6 +26,7 @@ class live_slot {
   std::uint64_t missions = 0;
   std::vector<std::uint64_t> outcomes;  // per event of the table
   std::uint64_t generation = 0;
+  std::optional<dcm_pose> pose;
 };
 }  // namespace detail
 
@@ -107,6 +108,11 @@ void dcm_live::set_robot(detail::live_slot& slot, std::string name) {
   std::lock_guard lock(slot.m);
   slot.robot = std::move(name);
   fleet_changes_.fetch_add(1, std::memory_order_relaxed);
+}
+
+void dcm_live::set_pose(detail::live_slot& slot, const dcm_pose& where) {
+  std::lock_guard lock(slot.m);
+  slot.pose = where;
 }
 
 void dcm_live::update(detail::live_slot& slot, state_id state, std::optional<state_id> sup_state,
@@ -200,6 +206,7 @@ live_fleet dcm_live::fleet() const {
       for (event_id e = 0; e < slot->outcomes.size(); ++e)
         if (slot->outcomes[e]) s.outcomes.emplace_back(e, slot->outcomes[e]);
       s.generation = slot->generation;
+      s.pose = slot->pose;
     }
     for (const transition& t : plant_.out(s.state))
       if (controllable_[t.event] &&

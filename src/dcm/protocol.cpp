@@ -5,8 +5,10 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <vector>
 
 #include "musel/error.hpp"
@@ -93,6 +95,29 @@ std::vector<std::string_view> offered_of(const json& request) {
     out.push_back(x.get_ref<const std::string&>());
   }
   return out;
+}
+
+// The "pose" member: absent (or null), or {"x", "y", "angle"}, finite numbers.
+std::optional<dcm_pose> pose_of(const json& request) {
+  auto it = request.find("pose");
+  if (it == request.end() || it->is_null()) return std::nullopt;
+  if (!it->is_object())
+    throw request_error{dcm_error::bad_field,
+                        "'pose' must be an object {\"x\": number, \"y\": number, \"angle\": "
+                        "number} (the robot's position and heading)"};
+  dcm_pose p;
+  for (auto [name, field] : {std::pair{"x", &p.x}, {"y", &p.y}, {"angle", &p.angle}}) {
+    auto f = it->find(name);
+    if (f == it->end())
+      throw request_error{dcm_error::missing_field, fmt::format("missing 'pose.{}'", name)};
+    if (!f->is_number() || !std::isfinite(f->get<double>()))
+      throw request_error{
+          dcm_error::bad_field,
+          fmt::format("'pose.{}' must be a finite number, not {}", name,
+                      f->dump(-1, ' ', false, json::error_handler_t::replace).substr(0, 40))};
+    *field = f->get<double>();
+  }
+  return p;
 }
 
 const std::string& string_field(const json& request, const char* name) {
@@ -534,9 +559,11 @@ std::variant<std::string, dcm_connection::deferred> dcm_connection::handle_or_de
     } else if (type == "event") {
       const std::string& event = string_field(request, "event");
       const std::vector<std::string_view> offered = offered_of(request);
+      if (const auto pose = pose_of(request)) session_.set_pose(*pose);
       state_reply(session_.report(event, offered));
     } else if (type == "decide") {
       const std::vector<std::string_view> offered = offered_of(request);
+      if (const auto pose = pose_of(request)) session_.set_pose(*pose);
       state_reply(session_.decide(offered));
     } else if (type == "stats") {
       const dcm_session_stats s = session_.stats();

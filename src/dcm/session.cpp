@@ -416,6 +416,10 @@ void dcm_session::set_robot(std::string name) {
   if (live_) dcm_.live_->set_robot(*live_, std::move(name));
 }
 
+void dcm_session::set_pose(const dcm_pose& where) {
+  if (live_) dcm_.live_->set_pose(*live_, where);
+}
+
 dcm_session::~dcm_session() {
   try {
     end_mission();  // the session's end ends its mission

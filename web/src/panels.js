@@ -135,6 +135,22 @@ export class arena_view {
     // y grows upwards in the arena, downwards on the canvas.
     const px = (x) => x * scale;
     const py = (y) => (arena.height - y) * scale;
+    // The base (a grey disc) and the obstacles (rotated grey boxes), when the arena has them.
+    ctx.fillStyle = '#d9d9d9';
+    if (arena.base && typeof arena.base.x === 'number') {
+      ctx.beginPath();
+      ctx.arc(px(arena.base.x), py(arena.base.y), (arena.base.radius || 0) * scale, 0, 2 * Math.PI);
+      ctx.fill();
+    }
+    for (const o of arena.obstacles || []) {
+      if (typeof o.x !== 'number') continue;
+      ctx.save();
+      ctx.translate(px(o.x), py(o.y));
+      ctx.rotate(-(o.angle || 0));
+      ctx.fillStyle = '#7f7f7f';
+      ctx.fillRect((-o.width / 2) * scale, (-o.height / 2) * scale, o.width * scale, o.height * scale);
+      ctx.restore();
+    }
     for (const u of arena.units || []) {
       if (typeof u.x !== 'number') continue;
       ctx.fillStyle = /pink/i.test(u.kind || u.colour || u.color || u.name || '') ? '#cc79a7' : '#0072b2';

@@ -84,6 +84,8 @@ class tcp_link final : public dcm_link {
   /// Polls the socket without blocking: false (and the link closed) when the server has
   /// closed the connection or it failed.
   bool probe() override;
+  /// Sends `where` as the `pose` field of the next event or decide request.
+  void pose(const dcm_pose& where) override;
 
   /// The server's hello line of this connection, and the session number in it.
   const std::string& greeting() const noexcept;
@@ -104,6 +106,7 @@ class tcp_link final : public dcm_link {
 
  private:
   dcm_reply call(std::string line);
+  std::optional<dcm_pose> pose_;  // for the next event or decide
   struct impl;
   std::unique_ptr<impl> impl_;
 };

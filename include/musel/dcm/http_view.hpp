@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -55,8 +56,11 @@ struct http_view_options {
   /// Stream updates at most this often (coalesced), and a comment this often when idle.
   std::chrono::milliseconds stream_period{100};
   std::chrono::milliseconds heartbeat{15'000};
-  /// The arena for GET /api/arena (musel paper --live), as JSON text; none: 404.
-  std::function<std::string()> arena;
+  /// The arena's static geometry for GET /api/arena (musel paper --live), a JSON object's
+  /// text: the answer is it with `time` and `robots` (the open sessions' latest poses)
+  /// added. None: /api/arena answers 404. Not an object: the constructor throws
+  /// std::invalid_argument.
+  std::optional<std::string> arena;
   /// One line per start, operator action and refusal (no newline); any thread.
   std::function<void(std::string_view)> log;
 };

@@ -42,6 +42,15 @@ class dcm_unavailable : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Where the robot is (the live view's arena, docs/protocol.md "pose"): position and heading
+/// in the arena's frame and units (the Enki arena: cm, radians counter-clockwise from +x).
+struct dcm_pose {
+  double x = 0.0;
+  double y = 0.0;
+  double angle = 0.0;
+  friend bool operator==(const dcm_pose&, const dcm_pose&) = default;
+};
+
 /// One session with the DCM.
 class dcm_link {
  public:
@@ -59,6 +68,10 @@ class dcm_link {
   /// gone (a closed connection). The robot asks between events, so that it stops when the
   /// DCM goes away, not at its next event, which may be minutes later. Never throws.
   virtual bool probe() { return true; }
+  /// The robot's pose, sent with its next report or decide (the optional `pose` field):
+  /// the DCM keeps the latest per session for its live view. Links that carry no pose
+  /// ignore it; a pose is sent at most once.
+  virtual void pose(const dcm_pose& /*where*/) {}
 };
 
 }  // namespace musel

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "musel/automaton/automaton.hpp"
+#include "musel/dcm/link.hpp"
 
 namespace musel {
 
@@ -43,6 +44,8 @@ struct live_session {
   /// Uncontrollable events accepted (the environment's answers), per event id, sparse.
   std::vector<std::pair<event_id, std::uint64_t>> outcomes;
   std::uint64_t generation = 0;  ///< the supervisor generation it runs
+  /// The robot's latest reported pose (the protocol's `pose` field); none before one.
+  std::optional<dcm_pose> pose;
 };
 
 inline constexpr std::size_t live_last_events = 10;
@@ -120,6 +123,7 @@ class dcm_live {
   std::shared_ptr<detail::live_slot> open(std::uint64_t id);
   void close(const std::shared_ptr<detail::live_slot>& slot);
   void set_robot(detail::live_slot& slot, std::string name);
+  void set_pose(detail::live_slot& slot, const dcm_pose& where);
   /// After every answered request: the session's state, enabled and decision, and the event
   /// it accepted (if any) through plant transition `transition`.
   void update(detail::live_slot& slot, state_id state, std::optional<state_id> sup_state,

@@ -301,6 +301,9 @@ class dcm_session {
   dcm_session_stats stats() const;
   /// Who the live view shows this session as (its token's holder, or the robot's address).
   void set_robot(std::string name);
+  /// The robot's latest pose (the protocol's `pose` field), kept for the live view; nothing
+  /// without one.
+  void set_pose(const dcm_pose& where);
 
  private:
   bool resolve_offer(std::span<const std::string_view> offered);
@@ -344,6 +347,7 @@ class session_link final : public dcm_link {
   dcm_reply reset(std::uint64_t seed) override;
   dcm_reply report(std::string_view event, std::span<const std::string> offered = {}) override;
   dcm_reply decide(std::span<const std::string> offered = {}) override;
+  void pose(const dcm_pose& where) override { session_.set_pose(where); }
   dcm_session& session() noexcept { return session_; }
 
  private:

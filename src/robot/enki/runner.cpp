@@ -64,7 +64,13 @@ struct mission_loop {
                arena_mission& out)
       : s(sc), ev(sc.events), link(l), options(o), world(sc, seed, index, std::move(map)), m(out) {}
 
+  void send_pose() {
+    const pose p = world.robot();
+    link.pose(dcm_pose{p.x, p.y, p.angle});
+  }
+
   dcm_reply report(const std::string& event, std::span<const std::string> offer = {}) {
+    if (options.report_pose) send_pose();
     dcm_reply r = link.report(event, offer);
     m.events.push_back(event);
     m.event_times.push_back(world.time());
@@ -154,6 +160,7 @@ struct mission_loop {
   void ask_again() {
     ++m.decisions;
     const std::vector<std::string> offer = pending;
+    if (options.report_pose) send_pose();
     const dcm_reply r = link.decide(offer);
     if (!r.ok) ++m.dcm_errors;
     act_on(r, offer);

@@ -158,6 +158,7 @@ testbed_result run_testbed(const arena_scenario& world, const automaton& plant, 
   fo.supervisor_dir = o.supervisor_dir;
   fo.snapshot_mission = o.snapshot_mission;
   fo.on_progress = o.on_progress;
+  fo.live = o.live;
   fleet_engine engine(world, plant, fo);
 
   experiment_options eo;

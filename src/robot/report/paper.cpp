@@ -1233,6 +1233,10 @@ paper_result run_paper(const paper_options& o) {
     to.snapshot_mission = o.snapshot_mission;
     if (!o.out.empty()) to.supervisor_dir = o.out / "enki-supervisors";
     to.on_progress = [&](const testbed_progress& p) { progress(p.stage, p.done, p.total); };
+    if (o.live) {
+      to.live = std::make_shared<testbed_live>(*o.live, world);
+      to.live->on_attach = o.on_live;
+    }
     e.bed = run_testbed(world, plant, plan.supcon[0].supervisor, plan.supcon[1].supervisor, to);
     const automaton& ec = e.bed.id.plant;
     e.supervisors = paper_supervisors(e.bed.contenders, e.bed.ev.rows);

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <exception>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
 
@@ -74,6 +75,7 @@ fleet_run run_fleet(const arena_scenario& world, const fleet_options& o) {
         const std::size_t index = o.first_mission + k;
         arena_run_options ro;
         ro.record_trajectory = o.trajectory_of && *o.trajectory_of == index;
+        ro.report_pose = o.report_pose;
         arena_mission m = runner.run_mission(link, index, o.seed, ro);
         if (m.dcm_lost)
           throw dcm_unavailable(
@@ -148,6 +150,54 @@ robot_run run_robot(const arena_runner& runner,
     }
   }
   return r;
+}
+
+std::string arena_geometry_json(const arena_scenario& w) {
+  using nlohmann::json;
+  json obstacles = json::array();
+  for (const arena_box& b : w.obstacles)
+    obstacles.push_back({{"name", b.name},
+                         {"x", b.center.x},
+                         {"y", b.center.y},
+                         {"width", b.width},
+                         {"height", b.height},
+                         {"angle", b.angle}});
+  auto unit = [](const char* name, const arena_unit& u) {
+    return json{{"name", name},
+                {"kind", name},
+                {"x", u.position.x},
+                {"y", u.position.y},
+                {"radius", u.radius}};
+  };
+  json j{{"name", w.name},
+         {"length_unit", "cm"},
+         {"width", w.width},
+         {"height", w.height},
+         {"base", {{"x", w.base.x}, {"y", w.base.y}, {"radius", w.base_radius}}},
+         {"obstacles", std::move(obstacles)},
+         {"units", json::array({unit("blue", w.blue), unit("pink", w.pink)})},
+         {"enemy",
+          {{"x", w.enemy.post.x},
+           {"y", w.enemy.post.y},
+           {"radius", w.enemy.radius},
+           {"wander_radius", w.enemy.wander_radius}}},
+         {"robot_radius", w.robot.radius}};
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+testbed_live::testbed_live(http_view_options options, const arena_scenario& world)
+    : options_(std::move(options)) {
+  options_.arena = arena_geometry_json(world);
+  http_view::check(options_);
+}
+
+std::unique_ptr<http_view> testbed_live::attach(dcm& d) {
+  auto view = std::make_unique<http_view>(d, options_);
+  view->start();
+  options_.port = view->port();
+  ++attached_;
+  if (on_attach) on_attach(options_.host, options_.port, attached_);
+  return view;
 }
 
 std::vector<mission_trace> fleet_traces(const fleet_run& r) {
@@ -259,6 +309,7 @@ fleet_run fleet_engine::stage(const std::string& stage, std::uint16_t port, std:
   fo.missions = missions;
   fo.seed = seed;
   fo.robots = o_.robots;
+  fo.report_pose = o_.live != nullptr;
   fo.on_progress = progress;
   return run_fleet(world_, fo);
 }
@@ -268,11 +319,14 @@ identification fleet_engine::identify(std::size_t missions, std::uint64_t seed,
   dcm_server_config c;
   c.plant = plant_;
   c.decide = decide_mode::uniform;
+  c.live = o_.live != nullptr;
   dcm_server server(std::move(c));
   server.start();
+  std::unique_ptr<http_view> view = o_.live ? o_.live->attach(server.model()) : nullptr;
   // The pipeline announces the identification; its missions' progress comes from here.
   fleet_run run = stage(fmt::format("enki identification: {} open-plant missions", missions),
                         server.port(), missions, seed, false);
+  if (view) view->stop();
   server.stop();
   identify_traces_ = fleet_traces(run);
   identification id = musel::identify(plant_, identify_traces_, options);
@@ -290,11 +344,13 @@ evaluation fleet_engine::evaluate(const std::vector<engine_contender>& contender
   dcm_server_config c;
   c.plant = costed_plant;
   c.decide = decide_mode::sample;
+  c.live = o_.live != nullptr;
   dcm_server_options so;
   so.load.folder = folder_->path();                // the operator names the files it writes there
   so.idle_timeout = std::chrono::milliseconds(0);  // the operator's session waits between stages
   dcm_server server(std::move(c), std::move(so));
   server.start();
+  std::unique_ptr<http_view> view = o_.live ? o_.live->attach(server.model()) : nullptr;
   tcp_link operator_link("127.0.0.1", server.port());
   evaluation ev;
   ev.missions = options.missions;
@@ -344,6 +400,7 @@ evaluation fleet_engine::evaluate(const std::vector<engine_contender>& contender
     }
     stages_.push_back(keep_figures(e.name, std::move(run)));
   }
+  if (view) view->stop();
   server.stop();
   return ev;
 }

@@ -78,6 +78,9 @@ struct arena_run_options {
   bool record_trajectory = false;
   /// Sleep so that a control step takes 1/control_rate s of wall-clock time.
   bool real_time = false;
+  /// Send the robot's pose with every event and decide (dcm_link::pose; the live view's
+  /// arena, musel paper --live).
+  bool report_pose = false;
   std::function<void(const arena_frame&)> on_step;
   std::function<void(const arena_event&)> on_event;
 };

@@ -7,6 +7,7 @@
 /// (simulator_engine) or Enki robots against the DCM over TCP (fleet_engine).
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -112,6 +113,8 @@ struct testbed_options {
   /// repeat its evaluation run event for event.
   std::optional<std::size_t> snapshot_mission;
   std::function<void(const testbed_progress&)> on_progress;
+  /// The live view of its DCMs (fleet_engine_options::live).
+  std::shared_ptr<testbed_live> live;
 };
 
 struct testbed_result {

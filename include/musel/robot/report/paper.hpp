@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "musel/dcm/http_view.hpp"
 #include "musel/identify/identify.hpp"
 #include "musel/learn/qlearning.hpp"
 #include "musel/robot/experiment/adaptation.hpp"
@@ -82,6 +83,12 @@ struct paper_options {
   std::size_t enki_adaptation_missions = 0;
   std::size_t enki_adaptation_identify_missions = 600;
   std::size_t enki_adaptation_stationary_missions = 1000;
+  /// With paper_engine::enki: the live view (musel paper --live HOST:PORT) of the test bed's
+  /// DCMs, one after the other (the identification's, then the evaluation's), with the arena
+  /// and the robots' poses; `arena` is filled in from the test bed's arena. on_live is called
+  /// each time a DCM's view starts. The adaptation experiment on physics is not shown.
+  std::optional<http_view_options> live;
+  std::function<void(const std::string& host, std::uint16_t port, std::size_t attached)> on_live;
 };
 
 /// One contender of Table III.

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "musel/dcm/client.hpp"
+#include "musel/dcm/http_view.hpp"
 #include "musel/dcm/session.hpp"
 #include "musel/identify/identify.hpp"
 #include "musel/identify/traces.hpp"
@@ -41,6 +42,8 @@ struct fleet_options {
   std::optional<std::size_t> trajectory_of;
   /// Each robot's link: timeouts, token, TLS.
   tcp_link_options link;
+  /// Send each robot's pose with its events (the live view's arena, testbed_live).
+  bool report_pose = false;
   /// After every finished mission (calls are serialised).
   std::function<void(std::size_t done, std::size_t total)> on_progress;
 };
@@ -102,6 +105,43 @@ robot_run run_robot(const arena_runner& runner,
                     const std::function<std::unique_ptr<dcm_link>()>& connect,
                     const robot_options& options);
 
+/// The arena's static geometry as the live view's /api/arena serves it (docs/protocol.md):
+/// {"name", "length_unit": "cm", "width", "height", "base": {x, y, radius}, "obstacles":
+/// [{name, x, y, width, height, angle}], "units": [{name, kind, x, y, radius}], "enemy":
+/// {x, y, radius, wander_radius} (its post: the enemy wanders around it)}.
+std::string arena_geometry_json(const arena_scenario& world);
+
+/// The live view of the test bed's DCMs (musel paper --live): each DCM the test bed starts
+/// gets the view (http_view) on the same address while it runs, with the arena's geometry
+/// and the robots' reported poses; the first DCM's view picks the port when it is 0, the
+/// next ones bind that port again. Between two DCMs the address is closed for a moment (the
+/// page reconnects by itself).
+///
+///     auto live = std::make_shared<testbed_live>(view_options, world);
+///     fleet_engine_options fo;
+///     fo.live = live;
+class testbed_live {
+ public:
+  /// `options.arena` is replaced by the geometry of `world`. Throws std::runtime_error as
+  /// http_view::check does (an address that is not loopback without auth).
+  testbed_live(http_view_options options, const arena_scenario& world);
+  /// Serves `d` (built with dcm_server_config::live) until the returned view is destroyed or
+  /// stopped. Throws std::runtime_error when the address cannot be bound.
+  std::unique_ptr<http_view> attach(dcm& d);
+  /// The view's port: the options' until a view has started, then the bound one.
+  std::uint16_t port() const noexcept { return options_.port; }
+  const std::string& host() const noexcept { return options_.host; }
+  /// DCMs served so far.
+  std::size_t attached() const noexcept { return attached_; }
+  /// Called after every attach with the view's address (the URL to open is
+  /// http://HOST:PORT/).
+  std::function<void(const std::string& host, std::uint16_t port, std::size_t attached)> on_attach;
+
+ private:
+  http_view_options options_;
+  std::size_t attached_ = 0;
+};
+
 using testbed_progress = stage_progress;
 
 struct testbed_stage {
@@ -124,6 +164,9 @@ struct fleet_engine_options {
   std::optional<std::string> snapshot_of = "optimal";
   std::optional<std::size_t> snapshot_mission;
   std::function<void(const testbed_progress&)> on_progress;
+  /// The live view (musel paper --live): every DCM of the engine is built with
+  /// dcm_server_config::live, served by it while it runs, and its robots report their poses.
+  std::shared_ptr<testbed_live> live;
 };
 
 /// The test bed as a mission_engine: every mission is an Enki mission whose events and
