@@ -87,8 +87,10 @@ TEST(LiveArena, PosesSentWithEventsAreServedByTheArena) {
 
   // A pose goes once: the next event without one leaves the latest in place; a decide
   // carries the next.
-  const dcm_reply after = a.report(*a.decide().decision);
-  EXPECT_TRUE(after.ok) << after.message;
+  EXPECT_TRUE(a.decide().ok);
+  arena = get_json(view.port(), "/api/arena", status);
+  robots = robots_by_session(arena);
+  EXPECT_EQ(robots.at(a.session())["x"], 10.25);
   a.pose({1, 2, 3});
   EXPECT_TRUE(a.decide().ok);
   arena = get_json(view.port(), "/api/arena", status);

@@ -44,6 +44,7 @@ class counting_link final : public dcm_link {
     ++requests;
     return inner_.decide(offered);
   }
+  void pose(const dcm_pose& where) override { inner_.pose(where); }
   std::uint64_t requests = 0;
 
  private:
