@@ -72,8 +72,13 @@ void run_paper_command(const paper_args& a) {
     v.assets = view_assets();
     try {
       http_view::check(v);
-    } catch (const std::runtime_error& e) {
-      throw usage_error(fmt::format("--live: {}", e.what()));
+    } catch (const std::runtime_error&) {
+      // musel paper has no --auth: the view is for this machine only.
+      throw usage_error(fmt::format(
+          "--live {}: the live view of musel paper listens on a loopback address only (it has "
+          "no --auth); use --live 127.0.0.1:PORT, and from another machine ssh -L "
+          "PORT:127.0.0.1:PORT (docs/live-view.md)",
+          text));
     }
     o.live = std::move(v);
     // Always said, on stderr (with port 0 it is the only way to learn the port).

@@ -1,0 +1,1 @@
+paper --engine enki --live 0.0.0.0:8080
