@@ -2,7 +2,7 @@
 // connection on the robot plant; each must get exactly one reply, a JSON object with a
 // "type", and nothing may throw, crash or hang. "load" is disabled (it would read files). The
 // DCM adapts (synchronously, small windows), so counting, tests, redesigns and the
-// "adaptation" reply are fuzzed too.
+// "adaptation" reply are fuzzed too, and the live view's picture (poses included) is kept.
 #include <cstdint>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
@@ -22,6 +22,7 @@ musel::dcm& robot_dcm() {
     c.plant = musel::build_plant(musel::read_model(dir + "plant.yaml"));
     musel::apply_costs(c.plant, musel::read_costs_csv(dir + "costs.csv"));
     c.decide = musel::decide_mode::sample;
+    c.live = true;  // the live picture too: the robots' poses are kept
     musel::adaptation_options o;
     o.window = 40;
     o.drift.min_visits = 20;
