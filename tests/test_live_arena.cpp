@@ -4,6 +4,9 @@
 // located error; clients without poses are unaffected.
 #include <gtest/gtest.h>
 #include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 #include <string>
@@ -230,6 +233,23 @@ TEST(LiveArena, TheTestBedsDcmsShareOneAddress) {
   ASSERT_EQ(ports.size(), 2u);
   EXPECT_EQ(ports[0], ports[1]);
   EXPECT_EQ(live->attached(), 2u);
+  {
+    // Someone takes the port between two DCMs: the next view binds a free one.
+    // A plain listening socket (no SO_REUSEPORT, which cpp-httplib's own sockets set).
+    const int squatter = ::socket(AF_INET, SOCK_STREAM, 0);
+    ASSERT_GE(squatter, 0);
+    sockaddr_in at{};
+    at.sin_family = AF_INET;
+    at.sin_port = htons(ports[0]);
+    at.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ASSERT_EQ(::bind(squatter, reinterpret_cast<const sockaddr*>(&at), sizeof at), 0);
+    ASSERT_EQ(::listen(squatter, 1), 0);
+    engine.identify(2, 5, identify_options{});
+    ::close(squatter);
+    ASSERT_EQ(ports.size(), 3u);
+    EXPECT_NE(ports[2], ports[0]);
+    EXPECT_NE(ports[2], 0);
+  }
   // Not loopback without auth: refused before anything binds.
   http_view_options far;
   far.host = "0.0.0.0";

@@ -194,7 +194,17 @@ testbed_live::testbed_live(http_view_options options, const arena_scenario& worl
 
 std::unique_ptr<http_view> testbed_live::attach(dcm& d) {
   auto view = std::make_unique<http_view>(d, options_);
-  view->start();
+  try {
+    view->start();
+  } catch (const std::runtime_error&) {
+    // The port a previous DCM's view had was taken meanwhile: a free one rather than a
+    // failed experiment (on_attach says which). The first bind's failure propagates.
+    if (attached_ == 0) throw;
+    http_view_options again = options_;
+    again.port = 0;
+    view = std::make_unique<http_view>(d, std::move(again));
+    view->start();
+  }
   options_.port = view->port();
   ++attached_;
   if (on_attach) on_attach(options_.host, options_.port, attached_);

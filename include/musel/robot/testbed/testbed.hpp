@@ -126,7 +126,8 @@ class testbed_live {
   /// http_view::check does (an address that is not loopback without auth).
   testbed_live(http_view_options options, const arena_scenario& world);
   /// Serves `d` (built with dcm_server_config::live) until the returned view is destroyed or
-  /// stopped. Throws std::runtime_error when the address cannot be bound.
+  /// stopped. Throws std::runtime_error when the first view cannot bind its address; a later
+  /// one whose port was taken meanwhile binds a free port instead (on_attach names it).
   std::unique_ptr<http_view> attach(dcm& d);
   /// The view's port: the options' until a view has started, then the bound one.
   std::uint16_t port() const noexcept { return options_.port; }
