@@ -268,8 +268,10 @@ test('the live view against musel serve --http --adapt with two robots', async (
     const sup = await getJson(server, '/api/supervisor');
     const events = plant.events.map((e) => e.name);
     const dashed = new Set(sup.disabled.map(([s, e]) => `t-${plant.states.indexOf(s)}-${events.indexOf(e)}`));
-    const shown = await page.locator('#plant svg g.disabled').evaluateAll((gs) => gs.map((g) => g.id));
-    assert.deepEqual(new Set(shown), dashed);
+    // The page fetches the supervisor after the drawing: wait for it to be applied.
+    const shownIds = async () => (await page.locator('#plant svg g.disabled').evaluateAll((gs) => gs.map((g) => g.id))).sort();
+    await until('the disabled transitions dashed', async () => JSON.stringify(await shownIds()) === JSON.stringify([...dashed].sort()));
+    assert.deepEqual(new Set(await shownIds()), dashed);
     const style = await page.locator('#plant svg g.disabled path').first().evaluate((p) => getComputedStyle(p).strokeDasharray)
       .catch(() => 'none');
     if (dashed.size) assert.notEqual(style, 'none', 'a disabled transition is not dashed');
@@ -353,7 +355,12 @@ test('with --auth the page needs a token and only an operator token operates', a
   await t.test('no token: the API answers 401 and the page asks for one', async () => {
     const page = await open(context, `${server.http}/`);
     await until('the token prompt', async () => /needs a token/.test(await page.textContent('#status')));
-    assert.ok(page.answers.some((a) => a.url === '/api/fleet' && a.status === 401), JSON.stringify(page.answers));
+    // Whichever request the page makes first is refused, and none got data.
+    const api = page.answers.filter((a) => a.url.startsWith('/api/'));
+    assert.ok(api.some((a) => a.status === 401), JSON.stringify(page.answers));
+    assert.ok(!api.some((a) => a.status === 200), JSON.stringify(page.answers));
+    // The server refuses the fleet itself, not only the page's first request.
+    assert.equal((await fetch(`${server.http}/api/fleet`)).status, 401);
     await page.close();
   });
 
