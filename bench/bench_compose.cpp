@@ -19,6 +19,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <fstream>
@@ -135,9 +136,13 @@ double process_cpu_seconds() {
   return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
+// MUSEL_BENCH_COMPOSE_INDEX=hash measures the hash table where the dense index would be used.
 compose_options quiet() {
   compose_options o;
   o.name_states = false;
+  if (const char* index = std::getenv("MUSEL_BENCH_COMPOSE_INDEX");
+      index && std::string(index) == "hash")
+    o.index = compose_index::hash;
   return o;
 }
 

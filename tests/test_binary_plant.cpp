@@ -3,6 +3,7 @@
 // (truncation at every length, a flipped byte in each section, wrong magic, version and
 // endianness, absurd counts) as a located parse_error.
 #include <gtest/gtest.h>
+#include <unistd.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -114,15 +115,29 @@ automaton full_plant() {
   return std::move(bld).build();
 }
 
-// What a parse of `bytes` throws: the message, or "" when it parsed.
+// What a parse of `bytes` throws: the message, or "" when it parsed. The copying reader
+// (parse_binary_plant) and the mapping one (read_binary_plant, which reads the file in place)
+// must give the same message.
 std::string error_of(const std::vector<unsigned char>& bytes) {
+  std::string copied, mapped;
   try {
     (void)parse_binary_plant(bytes, "damaged.mbp");
   } catch (const parse_error& e) {
     EXPECT_EQ(e.diagnostics().front().file, "damaged.mbp");
-    return e.diagnostics().front().message;
+    copied = e.diagnostics().front().message;
   }
-  return "";
+  // One file a test process: ctest runs the tests in parallel, and rewriting a file another
+  // process has mapped would end that one with SIGBUS.
+  const fs::path file = scratch() / ("damaged-mapped-" + std::to_string(::getpid()) + ".mbp");
+  write_bytes(file, bytes);
+  try {
+    (void)read_binary_plant(file);
+  } catch (const parse_error& e) {
+    EXPECT_EQ(e.diagnostics().front().file, file.string());
+    mapped = e.diagnostics().front().message;
+  }
+  EXPECT_EQ(copied, mapped);
+  return copied;
 }
 
 std::uint64_t get64(const std::vector<unsigned char>& b, std::size_t at) {
@@ -464,6 +479,62 @@ TEST(BinaryPlant, BadValuesBehindGoodChecksums) {
   const std::uint64_t nm = l[S::names].offset;
   EXPECT_NE(with([&](auto& b) { put64(b, nm + 8, 99); }).find("state 0: name bytes [0, 99)"),
             std::string::npos);
+}
+
+TEST(BinaryPlant, AMappedPlantIsReadInPlaceAndCopiedOnWrite) {
+  const fs::path file = scratch() / "in-place.mbp";
+  write_binary_plant(full_plant(), file);
+  const auto before = bytes_of(file);
+  automaton g = read_binary_plant(file);
+  EXPECT_TRUE(g.borrows_storage());
+  const automaton shared = g;  // a copy shares the mapping
+  EXPECT_TRUE(shared.borrows_storage());
+  expect_same(g, full_plant(), "mapped");
+
+  g.set_chi(0, 1.0);
+  g.set_marked(1, true);
+  g.set_cost(0, 0.125);
+  std::vector<double> costs(g.num_transitions(), 0.0625);
+  g.swap_costs(costs);
+  EXPECT_EQ(costs, (std::vector<double>{0.125, 0.25, 0.75, 0.0}));  // the previous costs
+  EXPECT_EQ(g.chi(0), 1.0);
+  EXPECT_TRUE(g.marked(1));
+  EXPECT_EQ(g.costs()[0], 0.0625);
+  // The copy and the file are untouched; the mapping outlives the file's name.
+  fs::remove(file);
+  expect_same(shared, full_plant(), "shared copy");
+  write_bytes(file, before);
+  expect_same(read_binary_plant(file), full_plant(), "re-read");
+}
+
+TEST(BinaryPlant, BorrowedPartsAreCheckedLikeParts) {
+  const automaton g = full_plant();
+  auto keep = std::make_shared<int>(0);
+  automaton::borrowed_parts p{.name = "b",
+                              .events = g.events_ptr(),
+                              .offsets = g.offsets(),
+                              .transitions = g.transitions(),
+                              .costs = g.costs(),
+                              .chi = g.chi(),
+                              .marked = {},
+                              .initial = 0,
+                              .owner = keep};
+  std::vector<unsigned char> marked(g.num_states(), 0);
+  p.marked = marked;
+  const automaton b = automaton::from_borrowed(p);
+  EXPECT_TRUE(b.borrows_storage());
+  EXPECT_EQ(b.num_transitions(), g.num_transitions());
+  EXPECT_EQ(b.alphabet(), (std::vector<event_id>{0, 1}));  // the events seen join it
+  // A middle offset past the transitions is refused, not read.
+  std::vector<std::uint64_t> offsets(g.offsets().begin(), g.offsets().end());
+  offsets[1] = 99;
+  p.offsets = offsets;
+  try {
+    (void)automaton::from_borrowed(p);
+    ADD_FAILURE() << "no error";
+  } catch (const model_error& e) {
+    EXPECT_STREQ(e.what(), "automaton parts: offsets of state 0 are not a row");
+  }
 }
 
 TEST(BinaryPlant, FilesThatAreNoPlants) {

@@ -224,6 +224,12 @@ TEST(Compose, MatchesNaiveReferenceOnRandomAutomata) {
     composition c = compose(parts);
     check_against_reference(parts, c);
     if (HasFatalFailure()) return;
+    // The hash table finds the same states in the same order as the dense index.
+    composition h = compose(parts, {.index = compose_index::hash});
+    EXPECT_FALSE(h.dense_index);
+    EXPECT_EQ(h.origin, c.origin);
+    EXPECT_TRUE(std::equal(h.plant.transitions().begin(), h.plant.transitions().end(),
+                           c.plant.transitions().begin(), c.plant.transitions().end()));
     if (c.plant.num_states() > 1) ++nonempty;
     if (parts.size() > 1 && m.tables[0] != m.tables[1]) ++merged_tables;
   }
@@ -414,11 +420,42 @@ std::pair<automaton, automaton> two_cycles() {
   return {cycle(0), cycle(1)};
 }
 
+TEST(Compose, ProductsPastTheDenseLimitUseTheHashTable) {
+  // Three 600-state chains: 2.16e8 tuples, past the 2^27 of the dense index, of which the
+  // product reaches only the diagonal (one shared event).
+  auto t = table_of({{"x", true}});
+  auto chain = [&] {
+    automaton_builder b(t);
+    for (int i = 0; i < 600; ++i) b.add_state();
+    for (state_id i = 0; i + 1 < 600; ++i) b.add_transition(i, 0, i + 1);
+    b.set_initial(0);
+    return std::move(b).build();
+  };
+  const automaton a = chain(), b = chain(), c = chain();
+  const composition p = compose({&a, &b, &c});
+  EXPECT_FALSE(p.dense_index);
+  ASSERT_EQ(p.plant.num_states(), 600u);
+  for (state_id s = 0; s < 600; ++s)
+    EXPECT_EQ(std::vector<state_id>(p.tuple(s).begin(), p.tuple(s).end()),
+              (std::vector<state_id>{s, s, s}));
+  const composition two = compose({&a, &b});  // 360 000 tuples: dense
+  EXPECT_TRUE(two.dense_index);
+  EXPECT_EQ(two.plant.num_states(), 600u);
+}
+
 TEST(Compose, LargeProductMatchesInterleavingCount) {
   // Two disjoint 300-state cycles interleave completely: 90000 states, 180000 transitions.
   // Large enough to make the hash table grow many times.
   const auto [g1, g2] = two_cycles();
-  composition c = compose({&g1, &g2});
+  composition c = compose({&g1, &g2}, {.index = compose_index::hash});
+  EXPECT_FALSE(c.dense_index);
+  const composition dense = compose({&g1, &g2});
+  EXPECT_TRUE(dense.dense_index);
+  EXPECT_EQ(dense.origin, c.origin);
+  EXPECT_TRUE(std::equal(dense.plant.offsets().begin(), dense.plant.offsets().end(),
+                         c.plant.offsets().begin(), c.plant.offsets().end()));
+  EXPECT_TRUE(std::equal(dense.plant.transitions().begin(), dense.plant.transitions().end(),
+                         c.plant.transitions().begin(), c.plant.transitions().end()));
   ASSERT_EQ(c.plant.num_states(), 90000u);
   EXPECT_EQ(c.plant.num_transitions(), 180000u);
   std::set<std::pair<state_id, state_id>> tuples;

@@ -23,15 +23,22 @@ void check_chi(double value, const Where& where) {
     throw model_error(fmt::format("chi {} of {} is outside [-1, 1]", value, where()));
   }
 }
-// Whether the rows [lo, hi) of p have targets and events in range and events strictly
-// increasing; marks their events in `seen`.
-bool rows_valid(const automaton::parts& p, std::size_t lo, std::size_t hi, std::size_t n,
+// The CSR arrays from_parts and from_borrowed check, as spans.
+struct csr_view {
+  std::span<const std::uint64_t> offsets;
+  std::span<const transition> transitions;
+  std::size_t events = 0;
+};
+
+// Whether the rows [lo, hi) have targets and events in range and events strictly increasing;
+// marks their events in `seen`.
+bool rows_valid(const csr_view& p, std::size_t lo, std::size_t hi, std::size_t n,
                 unsigned char* seen) {
-  const std::size_t events = p.events->size();
   for (std::size_t s = lo; s < hi; ++s) {
+    if (p.offsets[s + 1] < p.offsets[s] || p.offsets[s + 1] > p.transitions.size()) return false;
     for (auto i = p.offsets[s]; i < p.offsets[s + 1]; ++i) {
       const transition& t = p.transitions[i];
-      if (t.target >= n || t.event >= events) return false;
+      if (t.target >= n || t.event >= p.events) return false;
       if (i > p.offsets[s] && p.transitions[i - 1].event >= t.event) return false;
       seen[t.event] = 1;
     }
@@ -39,9 +46,9 @@ bool rows_valid(const automaton::parts& p, std::size_t lo, std::size_t hi, std::
   return true;
 }
 
-// True when p is valid and p.alphabet has its events (then from_parts needs no serial pass);
+// True when p is valid, with its events marked in `alphabet` (then no serial pass is needed);
 // false when it is too small to be worth threads or some row is invalid.
-bool check_rows_parallel(automaton::parts& p, std::size_t n) {
+bool check_rows_parallel(const csr_view& p, std::size_t n, std::vector<unsigned char>& alphabet) {
   constexpr std::size_t min_transitions = std::size_t{1} << 22;
   const std::size_t threads = std::min<std::size_t>(std::thread::hardware_concurrency(), 8);
   if (threads < 2 || p.transitions.size() < min_transitions) return false;
@@ -54,8 +61,7 @@ bool check_rows_parallel(automaton::parts& p, std::size_t n) {
         std::lower_bound(p.offsets.begin(), p.offsets.end() - 1, want) - p.offsets.begin());
     bounds[k] = std::max(bounds[k], bounds[k - 1]);
   }
-  const std::size_t events = p.events->size();
-  std::vector<std::vector<unsigned char>> seen(threads, std::vector<unsigned char>(events, 0));
+  std::vector<std::vector<unsigned char>> seen(threads, std::vector<unsigned char>(p.events, 0));
   std::vector<unsigned char> ok(threads, 0);
   std::vector<std::function<void()>> tasks;
   for (std::size_t k = 0; k < threads; ++k)
@@ -64,8 +70,39 @@ bool check_rows_parallel(automaton::parts& p, std::size_t n) {
   detail::run_parallel(std::move(tasks), threads);
   if (std::find(ok.begin(), ok.end(), 0) != ok.end()) return false;
   for (const auto& flags : seen)
-    for (std::size_t e = 0; e < events; ++e) p.alphabet[e] |= flags[e];
+    for (std::size_t e = 0; e < p.events; ++e) alphabet[e] |= flags[e];
   return true;
+}
+
+// The checks of from_parts and from_borrowed: sizes, offsets, and every row (on the machine's
+// cores for large automata, each range of rows with its own event flags; a failure is looked
+// for again in order, so the error is the first one whatever the threads). The events seen
+// join `alphabet`.
+void check_csr(const csr_view& p, std::size_t n, std::size_t marked, std::size_t costs,
+               std::size_t names, state_id initial, std::vector<unsigned char>& alphabet) {
+  if (p.offsets.size() != n + 1 || marked != n || (names != 0 && names != n))
+    throw model_error("automaton parts: per-state arrays differ in size");
+  if (p.offsets.front() != 0 || p.offsets.back() != p.transitions.size())
+    throw model_error("automaton parts: offsets do not span the transitions");
+  if (costs != 0 && costs != p.transitions.size())
+    throw model_error("automaton parts: costs do not match the transitions");
+  if (initial != no_state && initial >= n)
+    throw model_error("automaton parts: initial state out of range");
+  alphabet.resize(p.events, 0);
+  if (check_rows_parallel(p, n, alphabet)) return;
+  for (state_id s = 0; s < n; ++s) {
+    if (p.offsets[s + 1] < p.offsets[s] || p.offsets[s + 1] > p.transitions.size())
+      throw model_error(fmt::format("automaton parts: offsets of state {} are not a row", s));
+    for (auto i = p.offsets[s]; i < p.offsets[s + 1]; ++i) {
+      const transition& t = p.transitions[i];
+      if (t.target >= n || t.event >= p.events)
+        throw model_error("automaton parts: transition out of range");
+      if (i > p.offsets[s] && p.transitions[i - 1].event >= t.event)
+        throw model_error(
+            fmt::format("automaton parts: state {} not sorted or nondeterministic", s));
+      alphabet[t.event] = 1;
+    }
+  }
 }
 
 }  // namespace
@@ -94,7 +131,7 @@ std::size_t automaton::find_transition(state_id s, event_id e) const {
 
 void automaton::set_chi(state_id s, double value) {
   check_chi(value, [&] { return fmt::format("state '{}'", state_name(s)); });
-  chi_[s] = value;
+  chi_.writable()[s] = value;
 }
 
 void automaton::set_costs(std::vector<double> costs) {
@@ -110,12 +147,13 @@ void automaton::swap_costs(std::vector<double>& costs) {
     throw model_error(
         fmt::format("{} costs given for {} transitions", costs.size(), transitions_.size()));
   }
-  costs_.swap(costs);
+  costs_.writable().swap(costs);
 }
 
 void automaton::set_cost(std::size_t transition_index, double cost) {
-  if (costs_.empty()) costs_.assign(transitions_.size(), 0.0);
-  costs_.at(transition_index) = cost;
+  std::vector<double>& costs = costs_.writable();
+  if (costs.empty()) costs.assign(transitions_.size(), 0.0);
+  costs.at(transition_index) = cost;
 }
 
 std::string automaton::state_name(state_id s) const {
@@ -166,34 +204,10 @@ std::size_t automaton::num_marked() const {
 }
 
 automaton automaton::from_parts(parts p) {
-  const std::size_t n = p.chi.size();
-  if (p.offsets.size() != n + 1 || p.marked.size() != n ||
-      (!p.names.empty() && p.names.size() != n))
-    throw model_error("automaton parts: per-state arrays differ in size");
-  if (p.offsets.front() != 0 || p.offsets.back() != p.transitions.size())
-    throw model_error("automaton parts: offsets do not span the transitions");
-  if (!p.costs.empty() && p.costs.size() != p.transitions.size())
-    throw model_error("automaton parts: costs do not match the transitions");
-  if (p.initial != no_state && p.initial >= n)
-    throw model_error("automaton parts: initial state out of range");
   if (!p.events) p.events = std::make_shared<event_table>();
-  p.alphabet.resize(p.events->size(), 0);
-  // Large automata (compositions of 10^7 states and 10^8 transitions) are checked on the
-  // machine's cores, each range of rows with its own event flags; a failure is looked for
-  // again in order below, so the error is the first one whatever the threads.
-  if (!check_rows_parallel(p, n)) {
-    for (state_id s = 0; s < n; ++s) {
-      for (auto i = p.offsets[s]; i < p.offsets[s + 1]; ++i) {
-        const transition& t = p.transitions[i];
-        if (t.target >= n || t.event >= p.events->size())
-          throw model_error("automaton parts: transition out of range");
-        if (i > p.offsets[s] && p.transitions[i - 1].event >= t.event)
-          throw model_error(
-              fmt::format("automaton parts: state {} not sorted or nondeterministic", s));
-        p.alphabet[t.event] = 1;
-      }
-    }
-  }
+  if (p.offsets.empty()) throw model_error("automaton parts: per-state arrays differ in size");
+  check_csr({p.offsets, p.transitions, p.events->size()}, p.chi.size(), p.marked.size(),
+            p.costs.size(), p.names.size(), p.initial, p.alphabet);
   automaton a;
   a.name_ = std::move(p.name);
   a.events_ = std::move(p.events);
@@ -203,6 +217,25 @@ automaton automaton::from_parts(parts p) {
   a.costs_ = std::move(p.costs);
   a.chi_ = std::move(p.chi);
   a.marked_ = std::move(p.marked);
+  a.names_ = std::move(p.names);
+  a.initial_ = p.initial;
+  return a;
+}
+
+automaton automaton::from_borrowed(borrowed_parts p) {
+  if (!p.events) p.events = std::make_shared<event_table>();
+  if (p.offsets.empty()) throw model_error("automaton parts: per-state arrays differ in size");
+  check_csr({p.offsets, p.transitions, p.events->size()}, p.chi.size(), p.marked.size(),
+            p.costs.size(), p.names.size(), p.initial, p.alphabet);
+  automaton a;
+  a.name_ = std::move(p.name);
+  a.events_ = std::move(p.events);
+  a.alphabet_ = std::move(p.alphabet);
+  a.offsets_ = detail::array_store<std::uint64_t>::borrow(p.offsets, p.owner);
+  a.transitions_ = detail::array_store<transition>::borrow(p.transitions, p.owner);
+  if (!p.costs.empty()) a.costs_ = detail::array_store<double>::borrow(p.costs, p.owner);
+  a.chi_ = detail::array_store<double>::borrow(p.chi, p.owner);
+  a.marked_ = detail::array_store<unsigned char>::borrow(p.marked, p.owner);
   a.names_ = std::move(p.names);
   a.initial_ = p.initial;
   return a;

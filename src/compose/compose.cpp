@@ -3,9 +3,11 @@
 #include <fmt/format.h>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <string_view>
 #include <thread>
 #include <unordered_map>
@@ -106,6 +108,15 @@ struct explorer {
 
   std::vector<std::uint64_t> slots;
   unsigned bits = 0;
+  // The dense index, used instead of the hash table when the components' state counts
+  // multiply to at most dense_limit: dense[code(tuple)] is the state's id + 1 (0: not yet
+  // seen), with code the tuple read as a mixed-radix number. One load a lookup and no tuple
+  // comparison; calloc'd, so pages the product never reaches stay untouched.
+  struct free_deleter {
+    void operator()(state_id* p) const noexcept { std::free(p); }
+  };
+  std::unique_ptr<state_id[], free_deleter> dense;
+  std::vector<std::uint64_t> radix;  // radix[i] = Π_{j > i} |Q_j|
   std::size_t grow_at = 0;
   static constexpr std::uint64_t empty = ~std::uint64_t{0};
 
@@ -173,7 +184,34 @@ struct explorer {
   }
 
   template <std::size_t Fixed>
+  std::uint64_t code(const state_id* t) const {
+    const std::size_t nn = arity<Fixed>();
+    std::uint64_t c = 0;
+    for (std::size_t i = 0; i < nn; ++i) c += t[i] * radix[i];
+    return c;
+  }
+
+  // The key of a tuple: its hash, or its code for the dense index.
+  template <std::size_t Fixed, bool Dense>
+  std::uint64_t key(const state_id* t) const {
+    if constexpr (Dense) return code<Fixed>(t);
+    return hash_tuple<Fixed>(t, arity<Fixed>());
+  }
+  template <bool Dense>
+  void prefetch_key(std::uint64_t k) const {
+    if constexpr (Dense)
+      __builtin_prefetch(dense.get() + k, 1);
+    else
+      __builtin_prefetch(&slots[static_cast<std::size_t>(k >> (64 - bits))]);
+  }
+
+  template <std::size_t Fixed, bool Dense>
   state_id find_or_add(const state_id* t, std::uint64_t h) {
+    if constexpr (Dense) {
+      state_id& slot = dense[h];
+      if (slot == 0) slot = add_state<Fixed>(t) + 1;
+      return slot - 1;
+    }
     const std::size_t nn = arity<Fixed>();
     const std::uint64_t tag = h << 32;
     const std::size_t mask = slots.size() - 1;
@@ -197,7 +235,7 @@ struct explorer {
   // Generates the successors of state s into its ring entry and prefetches their slots:
   // a k-way merge of the components' rows by event, where an event fires when every part
   // that has it in its alphabet offers it here.
-  template <std::size_t Fixed>
+  template <std::size_t Fixed, bool Dense>
   void expand(std::size_t s) {
     const std::size_t nn = arity<Fixed>();
     const std::size_t r = s % ring;
@@ -228,8 +266,8 @@ struct explorer {
         }
       }
       if (offered == need[e]) {
-        const std::uint64_t h = hash_tuple<Fixed>(next, nn);
-        __builtin_prefetch(&slots[static_cast<std::size_t>(h >> (64 - bits))]);
+        const std::uint64_t h = key<Fixed, Dense>(next);
+        prefetch_key<Dense>(h);
         events[k] = e;
         hashes[k] = h;
         ++k;
@@ -259,7 +297,7 @@ struct explorer {
     }
   }
 
-  template <std::size_t Fixed>
+  template <std::size_t Fixed, bool Dense>
   void resolve(std::size_t s) {
     const std::size_t nn = arity<Fixed>();
     const std::size_t r = s % ring;
@@ -268,13 +306,42 @@ struct explorer {
     for (std::size_t k = 0; k < count; ++k) {
       const std::size_t j = r * max_out + k;
       trans.push_back(
-          {ring_event[j], find_or_add<Fixed>(ring_tuple.data() + j * nn, ring_hash[j])});
+          {ring_event[j], find_or_add<Fixed, Dense>(ring_tuple.data() + j * nn, ring_hash[j])});
     }
     append(offsets, static_cast<std::uint64_t>(trans.size()));
   }
 
+  // Whether the dense index fits: Π|Q_i| at most dense_limit (then the codes fit 64 bits).
+  static constexpr std::uint64_t dense_limit = std::uint64_t{1} << 27;  // 512 MiB of ids at most
+  bool choose_dense() {
+    std::uint64_t product = 1;
+    for (const component& c : comps) {
+      const std::uint64_t size = std::max<std::uint64_t>(c.g->num_states(), 1);
+      if (product > dense_limit / size) return false;
+      product *= size;
+    }
+    radix.assign(n, 1);
+    for (std::size_t i = n; i-- > 1;)
+      radix[i - 1] = radix[i] * std::max<std::uint64_t>(comps[i].g->num_states(), 1);
+    dense.reset(static_cast<state_id*>(std::calloc(product, sizeof(state_id))));
+    if (!dense) throw std::bad_alloc();
+    advise_huge(dense.get(), product * sizeof(state_id));
+    return true;
+  }
+
+  bool used_dense = false;
   template <std::size_t Fixed>
-  void run(const state_id* initial) {
+  void run(const state_id* initial, bool use_dense) {
+    used_dense = use_dense && choose_dense();
+    if (used_dense)
+      run_with<Fixed, true>(initial);
+    else
+      run_with<Fixed, false>(initial);
+    dense.reset();
+  }
+
+  template <std::size_t Fixed, bool Dense>
+  void run_with(const state_id* initial) {
     const std::size_t nn = arity<Fixed>();
     max_out = 0;
     for (const component& c : comps) {
@@ -291,15 +358,16 @@ struct explorer {
     head.resize(nn);
     end.resize(nn);
 
-    resize_table(10);
-    find_or_add<Fixed>(initial, hash_tuple<Fixed>(initial, nn));
+    if constexpr (!Dense) resize_table(10);
+    find_or_add<Fixed, Dense>(initial, key<Fixed, Dense>(initial));
     offsets.push_back(0);
     std::size_t expanded = 0;
     for (std::size_t s = 0; s < chi.size(); ++s) {
-      while (expanded < chi.size() && expanded <= s + lookahead) expand<Fixed>(expanded++);
-      if (s + probe_ahead < expanded) prefetch_origin<Fixed>(s + probe_ahead);
+      while (expanded < chi.size() && expanded <= s + lookahead) expand<Fixed, Dense>(expanded++);
+      if constexpr (!Dense)
+        if (s + probe_ahead < expanded) prefetch_origin<Fixed>(s + probe_ahead);
       explored = s;
-      resolve<Fixed>(s);
+      resolve<Fixed, Dense>(s);
       if ((s & 0xffff) == 0xffff && on_progress) on_progress(s + 1, chi.size());
     }
     explored = chi.size();
@@ -423,19 +491,19 @@ composition compose(std::span<const automaton* const> parts, const compose_optio
     for (std::size_t i = 0; i < n; ++i) initial[i] = parts[i]->initial();
     switch (n) {
       case 1:
-        x.run<1>(initial.data());
+        x.run<1>(initial.data(), options.index != compose_index::hash);
         break;
       case 2:
-        x.run<2>(initial.data());
+        x.run<2>(initial.data(), options.index != compose_index::hash);
         break;
       case 3:
-        x.run<3>(initial.data());
+        x.run<3>(initial.data(), options.index != compose_index::hash);
         break;
       case 4:
-        x.run<4>(initial.data());
+        x.run<4>(initial.data(), options.index != compose_index::hash);
         break;
       default:
-        x.run<0>(initial.data());
+        x.run<0>(initial.data(), options.index != compose_index::hash);
         break;
     }
     out.initial = 0;
@@ -479,6 +547,7 @@ composition compose(std::span<const automaton* const> parts, const compose_optio
   out.marked = std::move(x.marked);
 
   composition result;
+  result.dense_index = x.used_dense;
   result.arity = n;
   result.origin = std::move(x.origin);
   result.plant = automaton::from_parts(std::move(out));

@@ -20,6 +20,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <ostream>
 #include <thread>
 
@@ -598,33 +599,94 @@ std::vector<T> copy_array(const unsigned char* p, std::uint64_t count) {
   return out;
 }
 
-automaton parse_view(const plant_view& v, const std::string& source) {
-  const binary_plant_layout& l = v.layout();
-  const binary_plant_counts& c = l.counts;
-  // Every CRC first: a corrupted file is named as such, not by whatever value it broke.
-  {
-    std::vector<std::function<void()>> checks;
-    for (std::size_t k = 2; k < binary_plant_sections; ++k) {
-      const auto s = static_cast<binary_plant_section>(k);
-      const binary_plant_extent& x = l.section[k];
-      const std::uint32_t want = v.info.header.crc[k];
-      const std::uint32_t got = x.size ? crc_of(v.data + x.offset, x.size) : 0;
-      if (want != got)
-        fail(source, section_where(s),
-             fmt::format("CRC-32 mismatch (stored {:08x}, computed {:08x} over bytes {}..{}): "
-                         "the section is corrupted",
-                         want, got, x.offset, x.offset + x.size));
-    }
+// Row ranges [bounds[k], bounds[k + 1]) of about equal numbers of transitions, one a core.
+std::vector<std::uint64_t> row_ranges(const std::uint64_t* offsets, std::uint64_t states) {
+  const std::uint64_t parts = std::max(1u, std::min(8u, std::thread::hardware_concurrency()));
+  std::vector<std::uint64_t> bounds(parts + 1, states);
+  bounds[0] = 0;
+  const std::uint64_t total = offsets[states];
+  for (std::uint64_t k = 1; k < parts; ++k) {
+    const std::uint64_t want = total / parts * k;
+    bounds[k] =
+        static_cast<std::uint64_t>(std::lower_bound(offsets, offsets + states, want) - offsets);
+    bounds[k] = std::max(bounds[k], bounds[k - 1]);
   }
+  return bounds;
+}
+
+// `check(lo, hi)` over the ranges, on the machine's cores; run_parallel rethrows the first
+// range's error, so the error is the first in order, as a serial pass would give.
+template <class Check>
+void check_in_parallel(const std::vector<std::uint64_t>& bounds, const Check& check) {
+  std::vector<std::function<void()>> tasks;
+  for (std::size_t k = 0; k + 1 < bounds.size(); ++k)
+    tasks.emplace_back([&, k] { check(bounds[k], bounds[k + 1]); });
+  detail::run_parallel(std::move(tasks), tasks.size());
+}
+
+void check_all_crcs(const plant_view& v, const std::string& source) {
+  const binary_plant_layout& l = v.layout();
+  // Every CRC first: a corrupted file is named as such, not by whatever value it broke.
+  for (std::size_t k = 2; k < binary_plant_sections; ++k) {
+    const auto s = static_cast<binary_plant_section>(k);
+    const binary_plant_extent& x = l.section[k];
+    const std::uint32_t want = v.info.header.crc[k];
+    const std::uint32_t got = x.size ? crc_of(v.data + x.offset, x.size) : 0;
+    if (want != got)
+      fail(source, section_where(s),
+           fmt::format("CRC-32 mismatch (stored {:08x}, computed {:08x} over bytes {}..{}): "
+                       "the section is corrupted",
+                       want, got, x.offset, x.offset + x.size));
+  }
+}
+
+void check_offset_ends(const std::uint64_t* offsets, const binary_plant_counts& c,
+                       const std::string& source) {
+  if (offsets[0] != 0 || offsets[c.states] != c.transitions)
+    fail(source, section_where(binary_plant_section::offsets),
+         fmt::format("offsets run from {} to {}, not from 0 to the {} transitions", offsets[0],
+                     offsets[c.states], c.transitions));
+}
+
+std::vector<std::string> read_names(const plant_view& v, const std::string& source) {
+  const binary_plant_counts& c = v.layout().counts;
+  std::vector<std::string> names;
+  if (!(c.flags & binary_plant_has_names)) return names;
+  const unsigned char* s = v.at(binary_plant_section::names);
+  const unsigned char* bytes = s + 8 * (c.states + 1);
+  const std::string where = section_where(binary_plant_section::names);
+  if (get64(s) != 0 || get64(s + 8 * c.states) != c.name_bytes)
+    fail(source, where,
+         fmt::format("name offsets run from {} to {}, not from 0 to the {} name bytes", get64(s),
+                     get64(s + 8 * c.states), c.name_bytes));
+  names.resize(c.states);
+  for (std::uint64_t q = 0; q < c.states; ++q) {
+    const std::uint64_t b = get64(s + 8 * q), e = get64(s + 8 * (q + 1));
+    if (e < b || e > c.name_bytes)
+      fail(source, where,
+           fmt::format("state {}: name bytes [{}, {}) are not within the {} name bytes", q, b, e,
+                       c.name_bytes));
+    names[q].assign(reinterpret_cast<const char*>(bytes + b), e - b);
+  }
+  return names;
+}
+
+state_id initial_of(const plant_view& v) {
+  return v.info.header.initial == binary_plant_no_initial
+             ? no_state
+             : static_cast<state_id>(v.info.header.initial);
+}
+
+// Bytes of unknown alignment (parse_binary_plant): every array copied into the automaton.
+automaton copy_view(const plant_view& v, const std::string& source) {
+  const binary_plant_counts& c = v.layout().counts;
+  check_all_crcs(v, source);
   automaton::parts p;
   p.name = v.info.name;
   p.events = v.info.events;
   p.alphabet = v.info.alphabet;
   p.offsets = copy_array<std::uint64_t>(v.at(binary_plant_section::offsets), c.states + 1);
-  if (p.offsets.front() != 0 || p.offsets.back() != c.transitions)
-    fail(source, section_where(binary_plant_section::offsets),
-         fmt::format("offsets run from {} to {}, not from 0 to the {} transitions",
-                     p.offsets.front(), p.offsets.back(), c.transitions));
+  check_offset_ends(p.offsets.data(), c, source);
   p.transitions = copy_array<transition>(v.at(binary_plant_section::transitions), c.transitions);
   check_rows(v, p.offsets.data(), p.transitions.data(), 0, c.states, 0, source);
   if (c.flags & binary_plant_has_costs)
@@ -633,27 +695,8 @@ automaton parse_view(const plant_view& v, const std::string& source) {
   p.marked = copy_array<unsigned char>(v.at(binary_plant_section::marked), c.states);
   check_values(p.chi.data(), p.marked.data(), p.costs.empty() ? nullptr : p.costs.data(), c.states,
                c.transitions, 0, 0, source);
-  if (c.flags & binary_plant_has_names) {
-    const unsigned char* s = v.at(binary_plant_section::names);
-    const unsigned char* bytes = s + 8 * (c.states + 1);
-    const std::string where = section_where(binary_plant_section::names);
-    if (get64(s) != 0 || get64(s + 8 * c.states) != c.name_bytes)
-      fail(source, where,
-           fmt::format("name offsets run from {} to {}, not from 0 to the {} name bytes", get64(s),
-                       get64(s + 8 * c.states), c.name_bytes));
-    p.names.resize(c.states);
-    for (std::uint64_t q = 0; q < c.states; ++q) {
-      const std::uint64_t b = get64(s + 8 * q), e = get64(s + 8 * (q + 1));
-      if (e < b || e > c.name_bytes)
-        fail(source, where,
-             fmt::format("state {}: name bytes [{}, {}) are not within the {} name bytes", q, b, e,
-                         c.name_bytes));
-      p.names[q].assign(reinterpret_cast<const char*>(bytes + b), e - b);
-    }
-  }
-  p.initial = v.info.header.initial == binary_plant_no_initial
-                  ? no_state
-                  : static_cast<state_id>(v.info.header.initial);
+  p.names = read_names(v, source);
+  p.initial = initial_of(v);
   try {
     return automaton::from_parts(std::move(p));
   } catch (const model_error& e) {
@@ -661,11 +704,69 @@ automaton parse_view(const plant_view& v, const std::string& source) {
   }
 }
 
+// A mapped file (sections 64-byte aligned in page-aligned memory): the automaton reads the
+// mapping in place (automaton::from_borrowed), so opening a plant costs the CRCs and one
+// check of the rows, both on all cores, and no copy or fresh memory (bench/README.md,
+// "binary plants"). Errors are the same, in the same order, as copy_view's.
+automaton borrow_view(const plant_view& v, std::shared_ptr<const void> owner,
+                      const std::string& source) {
+  const binary_plant_counts& c = v.layout().counts;
+  check_all_crcs(v, source);
+  const auto* offsets = reinterpret_cast<const std::uint64_t*>(v.at(binary_plant_section::offsets));
+  const auto* trans = reinterpret_cast<const transition*>(v.at(binary_plant_section::transitions));
+  const auto* costs = (c.flags & binary_plant_has_costs)
+                          ? reinterpret_cast<const double*>(v.at(binary_plant_section::costs))
+                          : nullptr;
+  const auto* chi = reinterpret_cast<const double*>(v.at(binary_plant_section::chi));
+  const unsigned char* marked = v.at(binary_plant_section::marked);
+  check_offset_ends(offsets, c, source);
+
+  automaton::borrowed_parts p;
+  p.name = v.info.name;
+  p.events = v.info.events;
+  p.alphabet = v.info.alphabet;
+  p.offsets = {offsets, c.states + 1};
+  p.transitions = {trans, c.transitions};
+  if (costs) p.costs = {costs, c.transitions};
+  p.chi = {chi, c.states};
+  p.marked = {marked, c.states};
+  p.initial = initial_of(v);
+  p.owner = std::move(owner);
+  const auto rows = row_ranges(offsets, c.states);
+  // from_borrowed checks the rows on all cores; only when it finds a fault, or an event outside
+  // the file's alphabet, does the located check run, to name the row and the reason.
+  std::optional<automaton> g;
+  std::string fault;
+  try {
+    g = automaton::from_borrowed(p);
+  } catch (const model_error& e) {
+    fault = e.what();
+  }
+  for (event_id e = 0; g && fault.empty() && e < c.events; ++e)
+    if (g->in_alphabet(e) != (v.info.alphabet[e] != 0)) fault = "an event outside the alphabet";
+  if (!fault.empty()) {
+    check_in_parallel(rows, [&](std::uint64_t lo, std::uint64_t hi) {
+      check_rows(v, offsets + lo, trans, lo, hi, 0, source);
+    });
+    fail(source, "contents", fault);
+  }
+  check_in_parallel(rows, [&](std::uint64_t lo, std::uint64_t hi) {
+    check_values(chi + lo, marked + lo, nullptr, hi - lo, 0, lo, 0, source);
+  });
+  check_in_parallel(rows, [&](std::uint64_t lo, std::uint64_t hi) {
+    if (costs)
+      check_values(chi, marked, costs + offsets[lo], 0, offsets[hi] - offsets[lo], 0, offsets[lo],
+                   source);
+  });
+  if (c.flags & binary_plant_has_names) g->set_state_names(read_names(v, source));
+  return std::move(*g);
+}
+
 }  // namespace
 
 automaton parse_binary_plant(std::span<const unsigned char> bytes, const std::string& source) {
   const plant_view v = open_view(bytes.data(), bytes.size(), source);
-  return parse_view(v, source);
+  return copy_view(v, source);
 }
 
 binary_plant_info read_binary_plant_info(const std::filesystem::path& file) {
@@ -674,9 +775,10 @@ binary_plant_info read_binary_plant_info(const std::filesystem::path& file) {
 }
 
 automaton read_binary_plant(const std::filesystem::path& file) {
-  const auto m = map_file(file, true);
+  std::shared_ptr<const mapping> m = map_file(file, true);
   const plant_view v = open_view(m->bytes(), m->size, file.string());
-  return parse_view(v, file.string());
+  if (!little_endian_host()) return copy_view(v, file.string());
+  return borrow_view(v, std::move(m), file.string());
 }
 
 binary_plant_rows read_binary_plant_rows(const std::filesystem::path& file, std::uint64_t first,

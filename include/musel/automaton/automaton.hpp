@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "musel/automaton/array_store.hpp"
 #include "musel/automaton/event_table.hpp"
 #include "musel/fwd.hpp"
 
@@ -46,7 +47,9 @@ class automaton {
 
   /// Outgoing transitions of s, sorted by event id.
   std::span<const transition> out(state_id s) const {
-    return {transitions_.data() + offsets_[s], transitions_.data() + offsets_[s + 1]};
+    const transition* t = transitions_.data();
+    const std::uint64_t* o = offsets_.data();
+    return {t + o[s], t + o[s + 1]};
   }
   /// δ(s, e), or no_state when undefined. O(log out-degree).
   state_id next(state_id s, event_id e) const;
@@ -63,7 +66,7 @@ class automaton {
   /// Sets χ(s); throws model_error outside [−1, 1].
   void set_chi(state_id s, double value);
   bool marked(state_id s) const { return marked_[s] != 0; }
-  void set_marked(state_id s, bool m) { marked_[s] = m ? 1 : 0; }
+  void set_marked(state_id s, bool m) { marked_.writable()[s] = m ? 1 : 0; }
 
   /// True when every transition carries an event cost π̃.
   bool has_costs() const noexcept { return !costs_.empty(); }
@@ -111,16 +114,37 @@ class automaton {
   /// Builds an automaton from raw CSR parts; throws model_error if they are inconsistent.
   static automaton from_parts(parts p);
 
+  /// The CSR arrays, χ, marking and costs as read-only memory that `owner` keeps alive (a
+  /// memory-mapped binary plant), used in place: nothing is copied. The checks are those of
+  /// from_parts (events seen join the alphabet). Writing a borrowed array later (set_chi,
+  /// set_marked, set_cost(s), swap_costs) copies that array first.
+  struct borrowed_parts {
+    std::string name;
+    event_table_ptr events;
+    std::vector<unsigned char> alphabet;
+    std::span<const std::uint64_t> offsets;
+    std::span<const transition> transitions;
+    std::span<const double> costs;  // empty or parallel to transitions
+    std::span<const double> chi;
+    std::span<const unsigned char> marked;
+    std::vector<std::string> names;
+    state_id initial = no_state;
+    std::shared_ptr<const void> owner;
+  };
+  static automaton from_borrowed(borrowed_parts p);
+  /// True when the transitions are borrowed (the automaton reads a mapped file in place).
+  bool borrows_storage() const noexcept { return transitions_.borrowed(); }
+
  private:
   friend class automaton_builder;
   std::string name_;
   event_table_ptr events_;
   std::vector<unsigned char> alphabet_;
-  std::vector<std::uint64_t> offsets_;
-  std::vector<transition> transitions_;
-  std::vector<double> costs_;
-  std::vector<double> chi_;
-  std::vector<unsigned char> marked_;
+  detail::array_store<std::uint64_t> offsets_;
+  detail::array_store<transition> transitions_;
+  detail::array_store<double> costs_;
+  detail::array_store<double> chi_;
+  detail::array_store<unsigned char> marked_;
   std::vector<std::string> names_;
   state_id initial_ = no_state;
   mutable std::shared_ptr<const std::vector<std::pair<std::string_view, state_id>>> name_index_;

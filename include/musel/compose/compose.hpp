@@ -9,6 +9,12 @@
 
 namespace musel {
 
+/// How the composition finds a tuple's state: automatic uses a dense array indexed by the
+/// tuple when the components' state counts multiply to at most 2^27, a hash table otherwise.
+/// Both give the same states in the same order (tests/test_compose.cpp checks it); `hash`
+/// forces the table, for tests and measurements.
+enum class compose_index { automatic, hash };
+
 struct compose_options {
   /// Name each result state by its component states' names joined with `separator`.
   /// Off for very large products, where names would cost more than the automaton.
@@ -20,6 +26,7 @@ struct compose_options {
   /// Called every 65536 states explored, with the states explored and found so far (for
   /// progress on a terminal).
   std::function<void(std::size_t explored, std::size_t found)> on_progress;
+  compose_index index = compose_index::automatic;
 };
 
 /// The product passed compose_options::max_states: how far it got.
@@ -41,6 +48,8 @@ struct composition {
   /// origin[s * arity + i] is the state of component i in result state s.
   std::vector<state_id> origin;
   std::span<const state_id> tuple(state_id s) const { return {origin.data() + s * arity, arity}; }
+  /// Whether the dense index found the states (compose_index), for reports and tests.
+  bool dense_index = false;
 };
 
 /// The event table of a product and, for each part, where its events went (`to_result[i][e]`
