@@ -9,12 +9,30 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include "musel/error.hpp"
 
 namespace musel::distributed {
 
 namespace {
+
+#ifdef __GLIBC__
+// libsuperlu_dist, which Debian's PETSc links, turns glibc's mmap for large blocks off when it
+// is loaded (mallopt(M_MMAP_MAX, 0) and M_TRIM_THRESHOLD −1). Every process linking PETSc then
+// keeps each freed buffer resident: the CLI's composition of 9.4 M states peaked at 1.92 GB
+// against the library's 1.31 GB, the doubling vectors' old halves never given back
+// (bench/README.md, "the CLI's compose"). This runs after the shared libraries' constructors
+// (it is part of the program), and puts large blocks back on their own mappings.
+const bool allocator_restored = [] {
+  mallopt(M_MMAP_MAX, 65536);
+  mallopt(M_MMAP_THRESHOLD, 4 << 20);
+  mallopt(M_TRIM_THRESHOLD, 8 << 20);
+  return true;
+}();
+#endif
 
 constexpr double eps = std::numeric_limits<double>::epsilon();
 constexpr double u = eps / 2;
