@@ -21,6 +21,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <random>
 
@@ -53,6 +54,9 @@ void BM_synthesize(benchmark::State& state) {
   synthesis_options o;
   o.rule = synthesis_rule::optimal;
   o.conv = state.range(1) == 0 ? convention::redistribute : convention::selfloop;
+  // MUSEL_INEXACT_RATIO=0 gives exact policy iteration (every evaluation to the full tolerance),
+  // for before/after comparisons.
+  if (const char* ratio = std::getenv("MUSEL_INEXACT_RATIO")) o.inexact_ratio = std::atof(ratio);
   synthesis_result r;
   for (auto _ : state) {
     r = synthesize(g, o);
@@ -62,9 +66,9 @@ void BM_synthesize(benchmark::State& state) {
   for (const auto& it : r.iterations)
     std::fprintf(stderr,
                  "  n=%lld %s k=%zu mu0=%.12g changed=%zu largest_change=%.3g solver_iters=%zu "
-                 "solve_s=%.3f improve_s=%.3f\n",
+                 "bound=%.2g solve_s=%.3f improve_s=%.3f\n",
                  static_cast<long long>(state.range(0)), to_string(o.conv).c_str(), it.k,
-                 it.mu_initial, it.changed, it.largest_change, it.solver_iterations,
+                 it.mu_initial, it.changed, it.largest_change, it.solver_iterations, it.error_bound,
                  it.solve_seconds, it.improve_seconds);
   double solve = 0, improve = 0, iters = 0;
   for (const auto& it : r.iterations) {
@@ -146,6 +150,24 @@ BENCHMARK(BM_robot_resynthesis)
 
 BENCHMARK(BM_synthesize)
     ->ArgsProduct({{100'000, 1'000'000}, {0, 1}})
+    ->ArgNames({"n", "selfloop"})
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1)
+    ->UseRealTime();
+
+// 10^7 states (10^8 transitions): several GB and minutes, so it runs only with
+// MUSEL_BENCH_LARGE=1 (e.g. MUSEL_BENCH_LARGE=1 bench_synth --benchmark_filter=large).
+void BM_synthesize_large(benchmark::State& state) {
+  if (!std::getenv("MUSEL_BENCH_LARGE")) {
+    state.SkipWithError("set MUSEL_BENCH_LARGE=1 to run the 10^7-state synthesis");
+    for (auto _ : state) {
+    }
+    return;
+  }
+  BM_synthesize(state);
+}
+BENCHMARK(BM_synthesize_large)
+    ->Args({10'000'000, 0})
     ->ArgNames({"n", "selfloop"})
     ->Unit(benchmark::kSecond)
     ->Iterations(1)

@@ -449,6 +449,105 @@ TEST(Measure, ResultIsIndependentOfThreadCount) {
 #endif
 }
 
+// Costs of g scaled per state by a factor in [0.5, 1] (seeded), and some set to zero, as a
+// policy evaluation changes them: same structure, new values.
+std::vector<double> rescaled_costs(const automaton& g, std::uint64_t seed) {
+  std::vector<double> c(g.costs().begin(), g.costs().end());
+  const auto off = g.offsets();
+  std::uint64_t h = seed * 0x9e3779b97f4a7c15ull + 1;
+  auto next = [&] {
+    h ^= h << 13;
+    h ^= h >> 7;
+    h ^= h << 17;
+    return static_cast<double>(h >> 11) * 0x1.0p-53;
+  };
+  for (state_id s = 0; s < g.num_states(); ++s) {
+    const double f = 0.5 + 0.5 * next();
+    for (auto i = off[s]; i < off[s + 1]; ++i) c[i] = next() < 0.1 ? 0.0 : c[i] * f;
+  }
+  return c;
+}
+
+// A workspace reused on automata of one structure gives bitwise the μ and report of a fresh
+// measure(), on the tiled Π (3·10^5 states, BiCGSTAB), on the CSR (BiCGSTAB and Gauss–Seidel
+// below the tiles' size) and with the direct solver; a different structure is built afresh.
+TEST(MeasureWorkspace, ReuseGivesBitwiseTheFreshResult) {
+  struct variant {
+    std::size_t n;
+    solver_method method;
+  };
+  for (const variant v :
+       {variant{300000, solver_method::bicgstab}, variant{5000, solver_method::bicgstab},
+        variant{3000, solver_method::gauss_seidel}, variant{300, solver_method::direct}}) {
+    SCOPED_TRACE(::testing::Message() << v.n << " states, " << to_string(v.method));
+    automaton g = random_chain(v.n, 10, 0.90, 0.99, 0.0, 77);
+    measure_options o;
+    o.method = v.method;
+    o.tolerance = 1e-10;
+    measure_workspace ws;
+    std::vector<double> warm;
+    for (std::uint64_t round = 0; round < 3; ++round) {
+      if (round > 0) {
+        std::vector<double> c = rescaled_costs(g, round);
+        g.swap_costs(c);
+        g.set_chi(0, -0.25 * static_cast<double>(round));
+      }
+      o.warm_start = warm;
+      const measure_result fresh = measure(g, o);
+      const measure_result reused = ws.measure(g, o);
+      EXPECT_EQ(ws.refreshes(), round);
+      EXPECT_EQ(reused.report.status, solve_status::converged);
+      EXPECT_EQ(fresh.mu, reused.mu);
+      EXPECT_EQ(fresh.report.iterations, reused.report.iterations);
+      EXPECT_EQ(fresh.report.error_bound, reused.report.error_bound);
+      EXPECT_EQ(fresh.report.max_row_sum, reused.report.max_row_sum);
+      warm = reused.mu;
+    }
+    // Another structure (other targets): built afresh, still the fresh result.
+    const automaton h = random_chain(v.n, 10, 0.90, 0.99, 0.0, 78);
+    o.warm_start = {};
+    const measure_result fresh = measure(h, o);
+    const measure_result reused = ws.measure(h, o);
+    EXPECT_EQ(ws.refreshes(), 2u);
+    EXPECT_EQ(fresh.mu, reused.mu);
+    // And back: the held Π is h's now, so g is built again.
+    EXPECT_EQ(ws.measure(g, o).mu, measure(g, o).mu);
+    EXPECT_EQ(ws.refreshes(), 2u);
+  }
+}
+
+// Invalid costs found while rewriting Π in place throw the error a fresh build throws, and the
+// workspace stays usable.
+TEST(MeasureWorkspace, InvalidCostsOnRefreshThrowTheFirstOffender) {
+  for (std::size_t n : {300000u, 5000u}) {
+    automaton g = random_chain(n, 10, 0.90, 0.99, 0.0, 5);
+    measure_options o;
+    o.method = solver_method::bicgstab;
+    o.tolerance = 1e-9;
+    measure_workspace ws;
+    ws.measure(g, o);
+    std::vector<double> good(g.costs().begin(), g.costs().end());
+    std::vector<double> bad = good;
+    bad[g.offsets()[n / 2]] = 1.5;
+    g.swap_costs(bad);
+    std::string fresh_error, reused_error;
+    try {
+      measure(g, o);
+    } catch (const model_error& e) {
+      fresh_error = e.what();
+    }
+    try {
+      ws.measure(g, o);
+    } catch (const model_error& e) {
+      reused_error = e.what();
+    }
+    EXPECT_FALSE(fresh_error.empty());
+    EXPECT_EQ(fresh_error, reused_error);
+    g.swap_costs(bad);  // the good costs back
+    EXPECT_EQ(ws.measure(g, o).mu, measure(g, o).mu);
+  }
+}
+
 TEST(Costs, TotalCostsAndValidPlant) {
   const automaton g = three_state_machine();
   EXPECT_NO_THROW(validate_costs(g));

@@ -486,6 +486,73 @@ TEST(Synthesis, BruteForceOnRandomPlants) {
   EXPECT_GT(paper_suboptimal, 0u);  // the paper's rule does lose on random plants
 }
 
+// Inexact policy iteration (evaluations before the last solved loosely; iterative solver forced
+// on small plants so that it applies) ends where exact policy iteration ends: the same policy,
+// μ within the two certified bounds, a certificate within the tolerance, and on plants small
+// enough to enumerate, the brute-force optimum.
+TEST(Synthesis, InexactPolicyIterationMatchesExactAndBruteForce) {
+  std::size_t cases = 0, enumerated = 0, evaluations_exact = 0, evaluations_inexact = 0;
+  std::size_t steps_exact = 0, steps_inexact = 0, confirmations = 0;
+  for (std::uint64_t seed = 1; seed <= 60; ++seed) {
+    const std::size_t n = seed <= 30 ? 2 + seed % 5 : 40 + 7 * (seed % 9);
+    automaton g = random_plant(n, 4, 3, 0.55 + 0.05 * static_cast<double>(seed % 6), 500 + seed);
+    for (convention c : {convention::redistribute, convention::selfloop}) {
+      SCOPED_TRACE(::testing::Message() << "seed " << seed << " " << to_string(c));
+      synthesis_options o = with(synthesis_rule::optimal, c);
+      o.measure.method = solver_method::bicgstab;
+      o.inexact_ratio = 0.0;
+      const auto exact = synthesize(g, o);
+      o.inexact_ratio = 1e-2;
+      const auto inexact = synthesize(g, o);
+      ASSERT_TRUE(exact.converged);
+      ASSERT_TRUE(inexact.converged);
+      EXPECT_TRUE(inexact.warnings.empty()) << inexact.warnings.front();
+      EXPECT_EQ(inexact.policy, exact.policy);
+      const double bounds = exact.last_solve.error_bound + inexact.last_solve.error_bound;
+      EXPECT_LE(inexact.last_solve.error_bound, 1e-10);
+      for (state_id s = 0; s < n; ++s) EXPECT_NEAR(inexact.mu[s], exact.mu[s], bounds + 1e-15);
+      EXPECT_LE(inexact.certificate, o.tolerance);
+      // The loose evaluations come first, the last is to the full tolerance.
+      EXPECT_LE(inexact.iterations.back().error_bound, 1e-10);
+      for (const auto& it : inexact.iterations) {
+        steps_inexact += it.solver_iterations;
+        confirmations += it.k > 0 && it.changed == 0;
+      }
+      for (const auto& it : exact.iterations) steps_exact += it.solver_iterations;
+      evaluations_exact += exact.iterations.size();
+      evaluations_inexact += inexact.iterations.size();
+      ++cases;
+      if (auto bf = brute_force(g, c, false, false, 40000)) {
+        ++enumerated;
+        for (state_id s = 0; s < n; ++s) EXPECT_NEAR(inexact.mu[s], bf->best[s], 1e-9);
+      }
+    }
+  }
+  std::printf(
+      "inexact policy iteration: %zu cases (%zu enumerated): evaluations %zu exact, %zu inexact "
+      "(%zu confirmations); solver steps %zu exact, %zu inexact\n",
+      cases, enumerated, evaluations_exact, evaluations_inexact, confirmations, steps_exact,
+      steps_inexact);
+  EXPECT_GT(enumerated, 40u);
+}
+
+// The direct solver (small plants under the automatic method) and the paper's rule keep exact
+// evaluations: the same rows as with inexact_ratio = 0.
+TEST(Synthesis, InexactPolicyIterationOnlyWhereEvaluationsAreIterative) {
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+    automaton g = random_plant(30, 4, 3, 0.7, 900 + seed);
+    for (synthesis_rule rule : {synthesis_rule::optimal, synthesis_rule::paper}) {
+      synthesis_options o = with(rule, convention::redistribute);
+      const auto a = synthesize(g, o);
+      o.inexact_ratio = 0.0;
+      const auto b = synthesize(g, o);
+      ASSERT_EQ(a.iterations.size(), b.iterations.size());
+      EXPECT_EQ(a.mu, b.mu);
+      EXPECT_EQ(a.policy, b.policy);
+    }
+  }
+}
+
 TEST(ClosedLoop, SelfLoopOfAClosedLoopReusesTheDisabledEvent) {
   automaton g = example_plant("counterexample.yaml");
   const state_id q0 = *g.find_state("q0");

@@ -220,6 +220,7 @@ struct pi_matrix {
   big_vector<double> val;
   big_vector<double> diag;
   std::vector<std::size_t> chunks;  // row ranges for the parallel loops
+  bool merged = false;              // parallel transitions were summed into one CSR entry
   double tau = 0.0;                 // max row sum T(q), as summed in floating point
   double tau_up = 0.0;              // τ plus the rounding error of that sum: τ_exact ≤ τ_up
 
@@ -328,9 +329,62 @@ pi_matrix build_pi(const automaton& g) {
     m.col.resize(m.row_ptr[n]);
     m.val.resize(m.row_ptr[n]);
     m.chunks = partition_rows(m.row_ptr, chunk_count(n, m.row_ptr[n]));
+    m.merged = true;
   }
   m.has_csr = true;
   return m;
+}
+
+// Rewrites the values of a CSR Π built by build_pi for an automaton of g's structure, exactly as
+// build_pi would write them (same chunks, same order of sums, so bitwise the same matrix and τ).
+// Only for a Π without merged entries; false, with the values left half written, when g's
+// structure is not Π's. Invalid costs throw as in build_pi.
+bool refresh_pi(pi_matrix& m, const automaton& g) {
+  if (!m.has_csr || m.merged || m.n != g.num_states() || m.col.size() != g.num_transitions())
+    return false;
+  if (!g.has_costs() && g.num_transitions() > 0) throw_missing_costs(g);
+  const auto offsets = g.offsets();
+  const auto trans = g.transitions();
+  const auto costs = g.costs();
+  if (!std::equal(offsets.begin(), offsets.end(), m.row_ptr.begin())) return false;
+  const auto num_chunks = static_cast<std::ptrdiff_t>(m.num_chunks());
+  std::vector<double> chunk_tau(m.num_chunks(), 0.0), chunk_tau_up(m.num_chunks(), 0.0);
+  std::vector<unsigned char> chunk_bad(m.num_chunks(), 0), chunk_other(m.num_chunks(), 0);
+#pragma omp parallel for schedule(dynamic, 1) if (num_chunks > 1)
+  for (std::ptrdiff_t c = 0; c < num_chunks; ++c) {
+    double tau = 0.0, tau_up = 0.0;
+    bool bad = false, other = false;
+    for (std::size_t s = m.chunks[c]; s < m.chunks[c + 1]; ++s) {
+      double total = 0.0, self = 0.0;
+      for (std::uint64_t i = offsets[s]; i < offsets[s + 1]; ++i) {
+        const double cost = costs[i];
+        bad |= !(cost >= 0.0 && cost < 1.0);
+        total += cost;
+        const state_id t = trans[i].target;
+        if (t == s) self += cost;
+        other |= m.col[i] != t;
+        m.val[i] = cost;
+      }
+      bad |= !(total < 1.0);
+      tau = std::max(tau, total);
+      const auto d = static_cast<double>(offsets[s + 1] - offsets[s]);
+      tau_up = std::max(tau_up, total * (1.0 + d * eps));
+      m.diag[s] = self;
+    }
+    chunk_tau[c] = tau;
+    chunk_tau_up[c] = tau_up;
+    chunk_bad[c] = bad;
+    chunk_other[c] = other;
+  }
+  if (std::find(chunk_other.begin(), chunk_other.end(), 1) != chunk_other.end()) return false;
+  if (std::find(chunk_bad.begin(), chunk_bad.end(), 1) != chunk_bad.end()) {
+    validate_costs(g);
+    throw model_error("invalid event costs");
+  }
+  m.tau = m.tau_up = 0.0;
+  for (double t : chunk_tau) m.tau = std::max(m.tau, t);
+  for (double t : chunk_tau_up) m.tau_up = std::max(m.tau_up, t);
+  return true;
 }
 
 // Whether tiles pay, and their shape. They pay once x no longer fits in L2 (2^18 states), and
@@ -423,6 +477,75 @@ pi_matrix build_tiled_pi(const automaton& g, unsigned block_log2, std::size_t su
   return m;
 }
 
+// Rewrites the values of a tiled Π for an automaton of the structure it was built from: the
+// placement pass of build_tiled_pi again, writing only the values, with the costs checked and τ
+// summed as there (bitwise the same matrix and τ). Each entry is checked to land on a slot that
+// holds its row and column, and each tile to fill exactly; otherwise false (values left half
+// written, nothing written out of bounds).
+bool refresh_tiled_pi(pi_matrix& m, const automaton& g) {
+  tiled_pi& t = m.tiled;
+  if (!t.active() || m.n != g.num_states() || t.val.size() != g.num_transitions()) return false;
+  if (!g.has_costs() && g.num_transitions() > 0) throw_missing_costs(g);
+  const std::size_t n = m.n;
+  const auto offsets = g.offsets();
+  const auto trans = g.transitions();
+  const auto costs = g.costs();
+  const std::size_t rows = t.panel_rows(), per_panel = t.blocks * t.subs, subs = t.subs;
+  const unsigned block_log2 = t.block_log2;
+  const std::uint32_t block_mask = (std::uint32_t{1} << block_log2) - 1;
+  const auto panels = static_cast<std::ptrdiff_t>(t.panels);
+  std::vector<double> panel_tau(t.panels, 0.0), panel_tau_up(t.panels, 0.0);
+  std::vector<unsigned char> panel_bad(t.panels, 0), panel_other(t.panels, 0);
+#pragma omp parallel for schedule(dynamic, 1) if (panels > 1)
+  for (std::ptrdiff_t p = 0; p < panels; ++p) {
+    const std::uint64_t* first = t.tile_ptr.data() + static_cast<std::size_t>(p) * per_panel;
+    std::vector<std::uint64_t> next(first, first + per_panel);
+    const std::size_t lo = static_cast<std::size_t>(p) * rows, hi = std::min(n, lo + rows);
+    double tau = 0.0, tau_up = 0.0;
+    bool bad = false, other = false;
+    for (std::size_t s = lo; s < hi && !other; ++s) {
+      const std::size_t sub = (s - lo) >> 16;
+      double total = 0.0;
+      for (std::uint64_t i = offsets[s]; i < offsets[s + 1]; ++i) {
+        const double cost = costs[i];
+        bad |= !(cost >= 0.0 && cost < 1.0);
+        total += cost;
+        const state_id target = trans[i].target;
+        const std::size_t tile = (target >> block_log2) * subs + sub;
+        if (tile >= per_panel) {
+          other = true;
+          break;
+        }
+        const std::uint64_t e = next[tile]++;
+        const auto rc = static_cast<std::uint32_t>(s & 0xFFFF) | ((target & block_mask) << 16);
+        if (e >= first[tile + 1] || t.row_col[e] != rc) {
+          other = true;
+          break;
+        }
+        t.val[e] = cost;
+      }
+      bad |= !(total < 1.0);
+      tau = std::max(tau, total);
+      const auto d = static_cast<double>(offsets[s + 1] - offsets[s]);
+      tau_up = std::max(tau_up, total * (1.0 + d * eps));
+    }
+    for (std::size_t k = 0; k < per_panel && !other; ++k) other = next[k] != first[k + 1];
+    panel_tau[p] = tau;
+    panel_tau_up[p] = tau_up;
+    panel_bad[p] = bad;
+    panel_other[p] = other;
+  }
+  if (std::find(panel_other.begin(), panel_other.end(), 1) != panel_other.end()) return false;
+  if (std::find(panel_bad.begin(), panel_bad.end(), 1) != panel_bad.end()) {
+    validate_costs(g);
+    throw model_error("invalid event costs");
+  }
+  m.tau = m.tau_up = 0.0;
+  for (double x : panel_tau) m.tau = std::max(m.tau, x);
+  for (double x : panel_tau_up) m.tau_up = std::max(m.tau_up, x);
+  return true;
+}
+
 // The layout a solve needs: tiles for BiCGSTAB where they pay, CSR otherwise.
 pi_matrix build_for(const automaton& g, solver_method method) {
   if (method == solver_method::bicgstab)
@@ -452,7 +575,9 @@ inline void two_sum(double& s, double b, double& comp) {
 // per chunk and are combined in chunk order.
 class kernels {
  public:
-  kernels(const automaton& g, const pi_matrix& m)
+  // acc: the per-thread panel accumulators of the tiled product, kept by the caller so that a
+  // workspace reuses them.
+  kernels(const automaton& g, const pi_matrix& m, std::vector<big_vector<double>>& acc)
       : g_(g),
         m_(m),
         chi_(g.chi()),
@@ -462,7 +587,10 @@ class kernels {
         p3_(m.num_chunks()),
         q1_(m.tiled.panels),
         q2_(m.tiled.panels),
-        acc_(m.tiled.active() ? static_cast<std::size_t>(max_threads()) : 0) {}
+        acc_(acc) {
+    if (m.tiled.active() && acc_.size() < static_cast<std::size_t>(max_threads()))
+      acc_.resize(static_cast<std::size_t>(max_threads()));
+  }
 
   // The residual r = χ − (I − Π)x evaluated on the automaton's own costs (no merged, rounded
   // Π entries), with the products summed by compensated summation (Ogita, Rump and Oishi's
@@ -645,6 +773,23 @@ class kernels {
       std::copy(x + lo, x + hi, acc);
       for (std::size_t b = 0; b < t.blocks; ++b) {
         const double* xb = x + (b << t.block_log2);
+        if (t.subs == 1) {
+          // The shape choose_tiling picks: one sub-panel, so the row index addresses acc
+          // directly, and two entries a trip halve the loop overhead (13 instructions an entry
+          // before, bench/README.md). Same operations in the same order: bitwise the same sums.
+          const std::size_t tile = static_cast<std::size_t>(p) * per_panel + b;
+          std::uint64_t e = tile_ptr[tile];
+          const std::uint64_t end = tile_ptr[tile + 1];
+          for (; e + 2 <= end; e += 2) {
+            const std::uint32_t rc0 = row_col[e], rc1 = row_col[e + 1];
+            const double v0 = val[e] * xb[rc0 >> 16];
+            const double v1 = val[e + 1] * xb[rc1 >> 16];
+            acc[rc0 & 0xFFFF] -= v0;
+            acc[rc1 & 0xFFFF] -= v1;
+          }
+          if (e < end) acc[row_col[e] & 0xFFFF] -= val[e] * xb[row_col[e] >> 16];
+          continue;
+        }
         for (std::size_t sub = 0; sub < t.subs; ++sub) {
           const std::size_t tile = static_cast<std::size_t>(p) * per_panel + b * t.subs + sub;
           double* base = acc + (sub << 16);
@@ -739,8 +884,19 @@ class kernels {
   std::span<const double> chi_;
   std::ptrdiff_t c_;
   std::vector<double> p1_, p2_, p3_;
-  std::vector<double> q1_, q2_;          // one slot per panel of the tiled product
-  std::vector<big_vector<double>> acc_;  // one panel accumulator per thread
+  std::vector<double> q1_, q2_;           // one slot per panel of the tiled product
+  std::vector<big_vector<double>>& acc_;  // one panel accumulator per thread
+};
+
+// BiCGSTAB's vectors, kept by a workspace between solves.
+struct krylov_vectors {
+  big_vector<double> r, rhat, p, v, s, t;
+  void size_for(std::size_t n) {
+    for (auto* x : {&r, &rhat, &p, &v, &s, &t}) x->resize(n);  // not zeroed: all written first
+  }
+  void release() {
+    for (auto* x : {&r, &rhat, &p, &v, &s, &t}) big_vector<double>().swap(*x);
+  }
 };
 
 void record(solve_report& rep, const certificate& c, double tolerance) {
@@ -865,9 +1021,11 @@ void gauss_seidel(const pi_matrix& m, std::span<const double> chi, kernels& k,
 // the certificate's rounding floor no tolerance can be met: the solve then goes as far as
 // twice the floor and reports not converged.
 void bicgstab(const automaton& g, const pi_matrix& m, std::span<const double> chi, kernels& k,
-              std::vector<double>& x, const measure_options& o, solve_report& rep) {
+              krylov_vectors& kv, std::vector<double>& x, const measure_options& o,
+              solve_report& rep) {
   const std::size_t n = m.n;
-  big_vector<double> r(n), rhat(n), p(n), v(n), s(n), t(n);
+  kv.size_for(n);
+  big_vector<double>&r = kv.r, &rhat = kv.rhat, &p = kv.p, &v = kv.v, &s = kv.s, &t = kv.t;
   rep.method = solver_method::bicgstab;
   const double scale = 1.0 - m.tau_up;  // residual ↦ error, up to the rounding floor
 
@@ -985,7 +1143,7 @@ void bicgstab(const automaton& g, const pi_matrix& m, std::span<const double> ch
   if (!k.all_finite(x.data())) x.assign(chi.begin(), chi.end());
   const std::size_t left = o.max_iterations > it ? o.max_iterations - it : 0;
   // Gauss–Seidel sweeps rows in order, so it needs the CSR; the Krylov vectors go first.
-  for (auto* vec : {&r, &rhat, &p, &v, &s, &t}) big_vector<double>().swap(*vec);
+  kv.release();
   if (m.has_csr) return gauss_seidel(m, chi, k, x, o, left, rep);
   const pi_matrix csr = build_pi(g);
   gauss_seidel(csr, chi, k, x, o, left, rep);
@@ -1082,7 +1240,51 @@ std::vector<double> total_costs(const automaton& g) {
   return out;
 }
 
+struct measure_workspace::impl {
+  pi_matrix m;
+  bool built = false;
+  bool tiled = false;  // the layout m has: tiles (for BiCGSTAB) or CSR
+  std::size_t refreshes = 0;
+  krylov_vectors kv;
+  std::vector<big_vector<double>> acc;
+
+  // Π for a solve of g by `method`: the held one with its values rewritten when g has its
+  // structure and the method wants its layout, a new one otherwise.
+  void prepare(const automaton& g, solver_method method) {
+    const bool want_tiled = method == solver_method::bicgstab &&
+                            choose_tiling(g.num_states(), g.num_transitions()).has_value();
+    if (built && want_tiled == tiled && (tiled ? refresh_tiled_pi(m, g) : refresh_pi(m, g))) {
+      ++refreshes;
+      return;
+    }
+    built = false;
+    m = pi_matrix();  // free the old Π before building the new one
+    m = build_for(g, method);
+    tiled = m.tiled.active();
+    built = true;
+  }
+};
+
+measure_workspace::measure_workspace() : impl_(std::make_unique<impl>()) {}
+measure_workspace::~measure_workspace() = default;
+measure_workspace::measure_workspace(measure_workspace&&) noexcept = default;
+measure_workspace& measure_workspace::operator=(measure_workspace&&) noexcept = default;
+
+std::size_t measure_workspace::refreshes() const noexcept {
+  return impl_ ? impl_->refreshes : 0;
+}
+
+void measure_workspace::release() {
+  impl_ = std::make_unique<impl>();
+}
+
 measure_result measure(const automaton& g, const measure_options& options) {
+  measure_workspace ws;
+  return ws.measure(g, options);
+}
+
+measure_result measure_workspace::measure(const automaton& g, const measure_options& options) {
+  if (!impl_) impl_ = std::make_unique<impl>();
   const auto t0 = clock_type::now();
   if (!(options.tolerance >= 0.0))
     throw model_error(fmt::format("solver tolerance {} must be a non-negative number",
@@ -1094,13 +1296,14 @@ measure_result measure(const automaton& g, const measure_options& options) {
     method =
         g.num_states() <= options.direct_limit ? solver_method::direct : solver_method::bicgstab;
   rep.method = method;
-  const pi_matrix m = build_for(g, method);
+  impl_->prepare(g, method);
+  const pi_matrix& m = impl_->m;
   rep.setup_seconds = seconds_since(t0);
   rep.max_row_sum = m.tau;
   rep.ill_conditioned = m.tau > 1.0 - 1e-6;
 
   const auto chi = g.chi();
-  kernels k(g, m);
+  kernels k(g, m, impl_->acc);
   if (m.n > 0) {
     out.mu = initial_guess(m.n, chi, options);
     switch (method) {
@@ -1112,7 +1315,7 @@ measure_result measure(const automaton& g, const measure_options& options) {
         break;
       case solver_method::automatic:
       case solver_method::bicgstab:
-        bicgstab(g, m, chi, k, out.mu, options, rep);
+        bicgstab(g, m, chi, k, impl_->kv, out.mu, options, rep);
         break;
     }
   }

@@ -234,7 +234,8 @@ struct decision_process {
 // diagonal (a Jacobi scaling; row sums stay below 1). χ/(1 − d) can leave [−1, 1], so the
 // system is solved for ν = μ/α with α = max(1, max|χ/(1 − d)|). The automaton (the plant's
 // structure; disabled transitions get cost 0, which contributes nothing) is built once and
-// only its costs and χ change from policy to policy.
+// only its costs and χ change from policy to policy, so the measure workspace rewrites only
+// Π's values and keeps its vectors from one evaluation to the next.
 class evaluator {
  public:
   evaluator(const automaton& plant, const decision_process& dp) : dp_(dp), eval_(plant) {}
@@ -293,7 +294,7 @@ class evaluator {
     }
     options.warm_start = guess_;
     options.tolerance /= alpha;
-    measure_result r = measure(eval_, options);
+    measure_result r = workspace_.measure(eval_, options);
     if (alpha != 1.0) {
       for (double& x : r.mu) x *= alpha;
       r.report.residual *= alpha;
@@ -305,6 +306,7 @@ class evaluator {
  private:
   const decision_process& dp_;
   automaton eval_;
+  measure_workspace workspace_;
   std::vector<double> spare_;  // the costs of the evaluation before last, overwritten next
   std::vector<double> chi_;    // χ/(1 − d) of the last evaluation
   std::vector<double> guess_;  // the warm start, scaled by 1/α
@@ -456,8 +458,33 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
   evaluator ev(plant, dp);
   measure_options eval_options = options.measure;
   eval_options.tolerance = std::min(eval_options.tolerance, std::max(tol / 10, 1e-15));
+  const double full = eval_options.tolerance;
   const state_id q0 = plant.initial();
   const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::size_t n = plant.num_states();
+
+  // Inexact policy iteration where evaluations are iterative (a direct solve costs the same at
+  // any tolerance). The first evaluation gets a ratio of μ's a-priori scale ‖χ‖∞/(1 − τ).
+  const bool iterative =
+      eval_options.method == solver_method::bicgstab ||
+      eval_options.method == solver_method::gauss_seidel ||
+      (eval_options.method == solver_method::automatic && n > eval_options.direct_limit);
+  const bool inexact = !paper && iterative && options.inexact_ratio > 0.0;
+  double tau = 0.0, chi_max = 0.0;
+  for (state_id s = 0; s < n; ++s) {
+    tau = std::max(tau, dp.total[s]);
+    chi_max = std::max(chi_max, std::abs(dp.chi[s]));
+  }
+  double eval_tol = full;
+  if (inexact && tau < 1.0) {
+    const double loose = options.inexact_ratio * chi_max / (1.0 - tau);
+    if (std::isfinite(loose)) eval_tol = std::max(full, loose);
+  }
+  auto at = [&](double t) {
+    measure_options o = eval_options;
+    o.tolerance = t;
+    return o;
+  };
 
   if (options.initial_policy) {
     try {
@@ -479,10 +506,11 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
     for (state_id s = 0; s < plant.num_states() && !start_outside; ++s)
       start_outside = dp.has_controllable[s] && !dp.feasible(s, policy);
   auto t0 = std::chrono::steady_clock::now();
-  measure_result m = ev.run(policy, {}, eval_options);
+  measure_result m = ev.run(policy, {}, at(eval_tol));
   synthesis_iteration row0;
   row0.mu_initial = q0 == no_state ? nan : m.mu[q0];
   row0.solver_iterations = m.report.iterations;
+  row0.error_bound = m.report.error_bound;
   row0.solve_seconds = seconds_since(t0);
   r.iterations.push_back(row0);
   if (options.on_iteration) options.on_iteration(row0, m.mu);
@@ -495,15 +523,36 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
   };
   check_solve(m, 0);
 
+  // Evaluates `en` (changed states from the policy of m) warm from m.mu and records the row.
+  auto step = [&](const flags& en, std::size_t k, std::size_t changed, double improve_seconds) {
+    auto t2 = std::chrono::steady_clock::now();
+    measure_result m2 = ev.run(en, m.mu, at(eval_tol));
+    synthesis_iteration row;
+    row.k = k;
+    row.mu_initial = q0 == no_state ? nan : m2.mu[q0];
+    row.changed = changed;
+    for (state_id s = 0; s < n; ++s) {
+      row.largest_change = std::max(row.largest_change, std::abs(m2.mu[s] - m.mu[s]));
+      row.largest_decrease = std::max(row.largest_decrease, m.mu[s] - m2.mu[s]);
+    }
+    row.solver_iterations = m2.report.iterations;
+    row.error_bound = m2.report.error_bound;
+    row.solve_seconds = seconds_since(t2);
+    row.improve_seconds = improve_seconds;
+    r.iterations.push_back(row);
+    if (options.on_iteration) options.on_iteration(row, m2.mu);
+    check_solve(m2, k);
+    m = std::move(m2);
+  };
+
   std::unordered_map<std::uint64_t, std::size_t> seen{{policy_hash(policy), 0}};
   flags next;
   for (;;) {
     auto t1 = std::chrono::steady_clock::now();
-    const std::size_t changed =
-        paper ? improve_paper(dp, m.mu, policy, next, tol, plant.num_states())
-              : improve_optimal(dp, m.mu, policy, next, tol, plant.num_states());
+    const std::size_t changed = paper ? improve_paper(dp, m.mu, policy, next, tol, n)
+                                      : improve_optimal(dp, m.mu, policy, next, tol, n);
     const double improve_seconds = seconds_since(t1);
-    if (changed == 0) {
+    if (changed == 0 && eval_tol <= full) {
       r.converged = true;
       break;
     }
@@ -514,45 +563,62 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
           k));
       break;
     }
-    auto [it, fresh] = seen.try_emplace(policy_hash(next), k);
-    if (!fresh) {
-      r.warnings.push_back(fmt::format(
-          "the {} rule cycles: the policy after iteration {} repeats that of iteration {}; "
-          "stopped",
-          to_string(options.rule), k - 1, it->second));
-      break;
+    // An inexact μ that suggests stopping, or a revisited policy, is confirmed first: the same
+    // policy again to the full tolerance (then exact policy iteration, which cannot cycle).
+    bool revisits = false;
+    if (changed > 0) {
+      auto [it, fresh] = seen.try_emplace(policy_hash(next), k);
+      if (!fresh) {
+        if (eval_tol <= full) {
+          r.warnings.push_back(fmt::format(
+              "the {} rule cycles: the policy after iteration {} repeats that of iteration {}; "
+              "stopped",
+              to_string(options.rule), k - 1, it->second));
+          break;
+        }
+        revisits = true;
+      }
     }
-    auto t2 = std::chrono::steady_clock::now();
-    measure_result m2 = ev.run(next, m.mu, eval_options);
-    synthesis_iteration row;
-    row.k = k;
-    row.mu_initial = q0 == no_state ? nan : m2.mu[q0];
-    row.changed = changed;
-    for (state_id s = 0; s < plant.num_states(); ++s) {
-      row.largest_change = std::max(row.largest_change, std::abs(m2.mu[s] - m.mu[s]));
-      row.largest_decrease = std::max(row.largest_decrease, m.mu[s] - m2.mu[s]);
+    if (changed == 0 || revisits) {
+      eval_tol = full;
+      step(policy, k, 0, improve_seconds);
+      continue;
     }
-    row.solver_iterations = m2.report.iterations;
-    row.solve_seconds = seconds_since(t2);
-    row.improve_seconds = improve_seconds;
-    r.iterations.push_back(row);
-    if (options.on_iteration) options.on_iteration(row, m2.mu);
-    check_solve(m2, k);
+    if (inexact && r.iterations.back().k > 0)
+      eval_tol = std::max(
+          full, std::min(eval_tol, options.inexact_ratio * r.iterations.back().largest_change));
+    step(next, k, changed, improve_seconds);
     policy.swap(next);
-    m = std::move(m2);
+  }
+  // Stopped by the cap on an inexact μ: certify the last policy's μ all the same.
+  if (eval_tol > full) {
+    eval_tol = full;
+    step(policy, r.iterations.size(), 0, 0.0);
   }
 
-  double worst_decrease = 0.0;
+  double worst_decrease = 0.0, worst_excess = 0.0;
   std::size_t worst_at = 0;
   // When the start (k = 0) lies outside the action space (the plant with --single, or a warm
   // start outside it), the first step may lose; policy iteration is monotone from k = 1 on.
+  // Under inexact evaluations μᵏ is monotone only up to the errors: those of the two μ compared,
+  // and the loss of a switch decided on an inexact μᵏ⁻¹ (twice its error in the one-step value,
+  // amplified by 1/(1 − τ)).
   const std::size_t first_checked = start_outside ? 2 : 1;
-  for (const auto& row : r.iterations)
-    if (row.k >= first_checked && row.largest_decrease > worst_decrease) {
+  for (std::size_t j = 1; j < r.iterations.size(); ++j) {
+    const auto& row = r.iterations[j];
+    if (row.k < first_checked) continue;
+    double slack = 0.0;
+    if (inexact) {
+      const double before = r.iterations[j - 1].error_bound;
+      slack = row.error_bound + before + (tau < 1.0 ? 2.0 * before / (1.0 - tau) : 0.0);
+    }
+    if (row.largest_decrease - slack > worst_excess) {
+      worst_excess = row.largest_decrease - slack;
       worst_decrease = row.largest_decrease;
       worst_at = row.k;
     }
-  if (worst_decrease > std::max(tol, 1e-12))
+  }
+  if (worst_excess > std::max(tol, 1e-12))
     r.warnings.push_back(fmt::format(
         "mu decreased by up to {:.3g} at iteration {}: the {} rule is not monotone here{}",
         worst_decrease, worst_at, to_string(options.rule),

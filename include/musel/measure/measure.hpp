@@ -2,6 +2,7 @@
 /// The signed language measure μ = (I − Π)⁻¹ χ (docs/theory.md §2).
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -83,6 +84,38 @@ std::vector<double> total_costs(const automaton& g);
 ///
 ///     measure_result r = measure(g);  // three-state machine: r.mu[0] == 15.0 / 77
 measure_result measure(const automaton& g, const measure_options& options = {});
+
+/// A reusable measure() for a sequence of automata of one structure (states, offsets and
+/// targets), such as the closed loops of policy iteration, where only the costs and χ change.
+/// It keeps Π's layout (the tiles or the CSR) and the solver's vectors between calls and, when
+/// the next automaton has the structure of the previous one, rewrites only Π's values; the
+/// structure is compared exactly on the way (every entry lands where the previous build put an
+/// entry of the same row and column), and a different one is built afresh. Every result is
+/// bitwise the result of measure() on the same automaton and options. Not thread-safe; the
+/// memory (Π and six Krylov vectors, about 170 MB at 10⁶ states and 10⁷ transitions) is held
+/// until release() or destruction.
+///
+///     measure_workspace ws;
+///     for (...) { g.swap_costs(next_costs); measure_result r = ws.measure(g, o); }
+class measure_workspace {
+ public:
+  measure_workspace();
+  ~measure_workspace();
+  measure_workspace(measure_workspace&&) noexcept;
+  measure_workspace& operator=(measure_workspace&&) noexcept;
+  measure_workspace(const measure_workspace&) = delete;
+  measure_workspace& operator=(const measure_workspace&) = delete;
+
+  measure_result measure(const automaton& g, const measure_options& options = {});
+  /// Calls that rewrote Π in place (the others built it).
+  std::size_t refreshes() const noexcept;
+  /// Gives the memory back; the next call builds Π again.
+  void release();
+
+ private:
+  struct impl;
+  std::unique_ptr<impl> impl_;
+};
 
 /// Monte Carlo estimate of μ(start) by the probabilistic reading of docs/theory.md §2.3: walk the
 /// chain with an absorbing sink (θ(q) = 1 − T(q)), summing χ over the visited states. The

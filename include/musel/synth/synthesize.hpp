@@ -42,12 +42,23 @@ struct synthesis_options {
   std::size_t max_iterations = 1000;
   /// For every policy evaluation; warm_start is set by synthesize (the previous μ). The
   /// certified error used is the smaller of measure.tolerance (default 1e-10) and a tenth of
-  /// `tolerance`, so that solver noise cannot fake an improvement.
+  /// `tolerance`, so that solver noise cannot fake an improvement (for the evaluations that
+  /// decide the result; earlier ones may be looser, see inexact_ratio).
   measure_options measure = [] {
     measure_options m;
     m.tolerance = 1e-10;
     return m;
   }();
+  /// Inexact (modified) policy iteration for `optimal` when the evaluations are iterative (more
+  /// than measure.direct_limit states under the automatic method): an evaluation whose policy
+  /// will be improved again need not be certified to the full tolerance. The first evaluation is
+  /// solved to inexact_ratio·‖χ‖∞/(1 − τ) (that ratio of μ's scale), each later one to
+  /// inexact_ratio times the largest change of μ in the evaluation before (never looser than
+  /// the one before, never tighter than the full tolerance). When an improvement step on an
+  /// inexact μ changes nothing (or would revisit a policy), the same policy is evaluated again
+  /// to the full tolerance before stopping, so the result, μ's certificate and the optimality
+  /// certificate are those of exact policy iteration. 0: every evaluation to the full tolerance.
+  double inexact_ratio = 1e-2;
   /// Policy iteration starts from this policy instead of the plant (rule optimal only; the paper's
   /// rule starts from the plant by definition and ignores it). It must fit the plant (validate()):
   /// synthesize throws model_error otherwise, whatever the rule. The result is the same optimum;
@@ -61,7 +72,8 @@ struct synthesis_options {
 };
 
 /// One policy evaluation: k = 0 is the start policy (the plant with everything enabled, or
-/// synthesis_options::initial_policy under rule optimal).
+/// synthesis_options::initial_policy under rule optimal). Under inexact policy iteration a row
+/// with changed = 0 after k = 0 is the re-evaluation of the same policy to the full tolerance.
 struct synthesis_iteration {
   std::size_t k = 0;
   double mu_initial = 0.0;        ///< μᵏ at the initial state
@@ -69,6 +81,8 @@ struct synthesis_iteration {
   double largest_change = 0.0;    ///< ‖μᵏ − μᵏ⁻¹‖∞
   double largest_decrease = 0.0;  ///< max(0, maxq μᵏ⁻¹(q) − μᵏ(q)): > 0 means not monotone
   std::size_t solver_iterations = 0;
+  /// The certified error of this evaluation's μ (looser than the final one while inexact).
+  double error_bound = 0.0;
   double solve_seconds = 0.0;    ///< the evaluation
   double improve_seconds = 0.0;  ///< the improvement step that produced this policy
 };
