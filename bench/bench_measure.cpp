@@ -44,7 +44,7 @@ struct cached_chain {
   double gen_seconds = 0.0;
 };
 
-const cached_chain& chain(std::size_t n) {
+cached_chain& chain(std::size_t n) {
   static cached_chain c;
   if (c.n != n) {
     c.g.reset();  // free the previous size before generating the next
@@ -164,6 +164,37 @@ void BM_small(benchmark::State& state) {
   state.SetLabel(to_string(r.report.method));
 }
 
+// A measure_workspace re-solving the chain after its costs changed (each state's costs scaled
+// by a factor in [0.9, 1], as a policy change does), warm-started from the previous μ: build_s
+// is rewriting Π's values in place, against building it in BM_measure. The chain's own costs
+// are restored afterwards.
+void BM_workspace(benchmark::State& state) {
+  const auto& c = chain(static_cast<std::size_t>(state.range(0)));
+  automaton& g = *c.g;
+  measure_options o;
+  o.tolerance = tolerance;
+  measure_workspace ws;
+  const measure_result first = ws.measure(g, o);
+  std::vector<double> costs(g.costs().begin(), g.costs().end());
+  const auto off = g.offsets();
+  for (state_id s = 0; s < g.num_states(); ++s) {
+    const double f = 0.9 + 0.1 * static_cast<double>((s * 2654435761u) % 1000) / 1000.0;
+    for (auto i = off[s]; i < off[s + 1]; ++i) costs[i] *= f;
+  }
+  g.swap_costs(costs);
+  o.warm_start = first.mu;
+  reset_peak();
+  measure_result r;
+  for (auto _ : state) {
+    r = ws.measure(g, o);
+    benchmark::DoNotOptimize(r.mu.data());
+    state.SetIterationTime(r.report.seconds);
+  }
+  g.swap_costs(costs);
+  report(state, r, c);
+  state.counters["refreshes"] = static_cast<double>(ws.refreshes());
+}
+
 constexpr auto automatic = static_cast<long>(solver_method::automatic);
 constexpr auto direct = static_cast<long>(solver_method::direct);
 constexpr auto gauss_seidel = static_cast<long>(solver_method::gauss_seidel);
@@ -188,6 +219,13 @@ BENCHMARK(BM_measure)
 // A smaller chain (still on the tiled product), for callgrind and for a quick look.
 BENCHMARK(BM_measure)
     ->Args({300'000, automatic})
+    ->Unit(benchmark::kMillisecond)
+    ->UseManualTime()
+    ->Iterations(1)
+    ->Repetitions(5)
+    ->ComputeStatistics("min", minimum);
+BENCHMARK(BM_workspace)
+    ->Arg(1'000'000)
     ->Unit(benchmark::kMillisecond)
     ->UseManualTime()
     ->Iterations(1)

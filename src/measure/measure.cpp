@@ -392,7 +392,8 @@ bool refresh_pi(pi_matrix& m, const automaton& g) {
 // more: 2^16·d̄·8/n ≥ 2 for d̄ entries a row. Measured on random chains with d̄ = 10
 // (bench/README.md): one 2^16-row sub-panel a panel and blocks of 2^14 columns (128 KiB of x,
 // 512 KiB of accumulators) beat CSR by 1.25–2x at 10^6 states; at 10^7 states no shape does
-// (larger panels overflow L2), so CSR stays.
+// (larger panels overflow L2), so CSR stays. Two sub-panels a panel (half the re-reads of x)
+// were slower at 10^6 too (whole solve 0.52 s against 0.48 s at best).
 std::optional<std::pair<unsigned, std::size_t>> choose_tiling(std::size_t n, std::size_t entries) {
   if (n < (std::size_t{1} << 18) || n >= (std::size_t{1} << 32)) return std::nullopt;
   const double degree = static_cast<double>(entries) / static_cast<double>(n);
@@ -773,30 +774,21 @@ class kernels {
       std::copy(x + lo, x + hi, acc);
       for (std::size_t b = 0; b < t.blocks; ++b) {
         const double* xb = x + (b << t.block_log2);
-        if (t.subs == 1) {
-          // The shape choose_tiling picks: one sub-panel, so the row index addresses acc
-          // directly, and two entries a trip halve the loop overhead (13 instructions an entry
-          // before, bench/README.md). Same operations in the same order: bitwise the same sums.
-          const std::size_t tile = static_cast<std::size_t>(p) * per_panel + b;
+        for (std::size_t sub = 0; sub < t.subs; ++sub) {
+          const std::size_t tile = static_cast<std::size_t>(p) * per_panel + b * t.subs + sub;
+          double* base = acc + (sub << 16);
+          // Two entries a trip halve the loop overhead (13 instructions an entry before,
+          // bench/README.md); the same operations in the same order, so the same sums bitwise.
           std::uint64_t e = tile_ptr[tile];
           const std::uint64_t end = tile_ptr[tile + 1];
           for (; e + 2 <= end; e += 2) {
             const std::uint32_t rc0 = row_col[e], rc1 = row_col[e + 1];
             const double v0 = val[e] * xb[rc0 >> 16];
             const double v1 = val[e + 1] * xb[rc1 >> 16];
-            acc[rc0 & 0xFFFF] -= v0;
-            acc[rc1 & 0xFFFF] -= v1;
+            base[rc0 & 0xFFFF] -= v0;
+            base[rc1 & 0xFFFF] -= v1;
           }
-          if (e < end) acc[row_col[e] & 0xFFFF] -= val[e] * xb[row_col[e] >> 16];
-          continue;
-        }
-        for (std::size_t sub = 0; sub < t.subs; ++sub) {
-          const std::size_t tile = static_cast<std::size_t>(p) * per_panel + b * t.subs + sub;
-          double* base = acc + (sub << 16);
-          for (std::uint64_t e = tile_ptr[tile]; e < tile_ptr[tile + 1]; ++e) {
-            const std::uint32_t rc = row_col[e];
-            base[rc & 0xFFFF] -= val[e] * xb[rc >> 16];
-          }
+          if (e < end) base[row_col[e] & 0xFFFF] -= val[e] * xb[row_col[e] >> 16];
         }
       }
       double a = 0.0, c = 0.0;

@@ -66,8 +66,12 @@ struct decision_process {
         conv(o.conv),
         single(o.single),
         allow_deadlock(o.allow_deadlock) {
-    for (state_id s = 0; s < g.num_states(); ++s)
-      for (auto i = off[s]; i < off[s + 1]; ++i) {
+    // One pass over the transitions, on all cores (each state writes only its own flags).
+    const auto rows = static_cast<std::int64_t>(g.num_states());
+#pragma omp parallel for schedule(static) if (rows > 50000)
+    for (std::int64_t si = 0; si < rows; ++si)
+      for (auto i = off[si]; i < off[si + 1]; ++i) {
+        const auto s = static_cast<state_id>(si);
         if (g.events().controllable(tr[i].event)) {
           controllable[i] = 1;
           has_controllable[s] = 1;
@@ -77,10 +81,14 @@ struct decision_process {
       }
   }
 
-  std::size_t num_states() const { return chi.size(); }
+  std::size_t num_states() const {
+    return chi.size();
+  }
 
   // The supervisor must leave a controllable event enabled at s.
-  bool keeps_one(state_id s) const { return single || (!has_uncontrollable[s] && !allow_deadlock); }
+  bool keeps_one(state_id s) const {
+    return single || (!has_uncontrollable[s] && !allow_deadlock);
+  }
 
   // Whether the enabled set of s under `en` is in the action space.
   bool feasible(state_id s, const flags& en) const {
@@ -250,7 +258,12 @@ class evaluator {
     double* c = spare_.data();
     chi_.resize(n);
     double alpha = 1.0;
-    for (state_id s = 0; s < n; ++s) {
+    // States are independent and α is a maximum, so the pass runs on all cores with the same
+    // result (10^7 transitions at 10^6 states: a fixed cost of every evaluation).
+    const auto rows = static_cast<std::int64_t>(n);
+#pragma omp parallel for schedule(static) reduction(max : alpha) if (rows > 50000)
+    for (std::int64_t si = 0; si < rows; ++si) {
+      const auto s = static_cast<state_id>(si);
       double enabled_mass = 0.0;
       double disabled_mass = 0.0;
       std::size_t disabled = 0;
@@ -393,6 +406,9 @@ std::size_t improve_paper(const decision_process& dp, std::span<const double> mu
   return changed;
 }
 
+improvement_bound largest_improvement(const decision_process& dp, std::span<const double> mu,
+                                      std::size_t rows);
+
 }  // namespace
 
 improvement_bound largest_improvement(const automaton& plant, std::span<const double> mu,
@@ -406,6 +422,16 @@ improvement_bound largest_improvement(const automaton& plant, std::span<const do
     throw model_error("largest_improvement: the measure vector does not fit the plant");
   validate_costs(plant);
   decision_process dp(plant, options);
+  return largest_improvement(dp, mu, rows);
+}
+
+namespace {
+
+// The certificate over the states [0, rows) of a decision process already built (synthesize's
+// own: building another one and validating the costs again was two more serial passes over the
+// transitions at the end of every synthesis).
+improvement_bound largest_improvement(const decision_process& dp, std::span<const double> mu,
+                                      std::size_t rows) {
   improvement_bound b;
   b.value = minus_infinity;
   const auto n = static_cast<std::int64_t>(std::min(rows, dp.num_states()));
@@ -429,6 +455,8 @@ improvement_bound largest_improvement(const automaton& plant, std::span<const do
   if (b.state == no_state) b.value = 0.0;
   return b;
 }
+
+}  // namespace
 
 std::size_t improve_policy(const automaton& plant, std::span<const double> mu,
                            std::span<const unsigned char> current, std::vector<unsigned char>& next,
@@ -624,7 +652,7 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
         worst_decrease, worst_at, to_string(options.rule),
         paper ? " (the paper's Theorem 4.3 fails, docs/theory.md §4)" : " (numerical trouble?)"));
 
-  improvement_bound cert = largest_improvement(plant, m.mu, options);
+  improvement_bound cert = largest_improvement(dp, m.mu, n);
   r.certificate = cert.value;
   r.certificate_state = cert.state;
   if (cert.value > tol)
