@@ -11,6 +11,23 @@ export class fleet_table {
     this.summary = summary;
     this.rows = new Map(); // session id -> {tr, cells}
     this.last = null;
+    // Fifty busy robots change nearly every cell at every update, and the browser's layout of
+    // those changes was most of a render; only a few rows fit the table's scroll box, so the
+    // others keep their session's latest data and are filled when they come into view.
+    this.byRow = new WeakMap(); // tr -> row
+    this.watch = typeof IntersectionObserver === 'function'
+      ? new IntersectionObserver((entries) => {
+        for (const e of entries) {
+          const r = this.byRow.get(e.target);
+          if (!r) continue;
+          r.visible = e.isIntersecting;
+          if (r.visible && r.due) {
+            this.fill(r, r.due);
+            r.due = null;
+          }
+        }
+      }, { rootMargin: '200px 0px' })
+      : null;
   }
 
   row(id) {
@@ -22,8 +39,11 @@ export class fleet_table {
       cells[c] = el(c === 'robot' ? 'th' : 'td', c === 'robot' ? { scope: 'row', class: c } : { class: c });
       tr.append(cells[c]);
     }
-    r = { tr, cells, key: {} };
+    // Visible until the observer says otherwise: a new row is filled at once.
+    r = { tr, cells, key: {}, visible: true, due: null };
     this.rows.set(id, r);
+    this.byRow.set(tr, r);
+    if (this.watch) this.watch.observe(tr);
     return r;
   }
 
@@ -37,10 +57,12 @@ export class fleet_table {
       const r = this.row(s.id);
       if (r.tr !== before) this.tbody.insertBefore(r.tr, before);
       else before = before.nextSibling;
-      this.fill(r, s);
+      if (r.visible) this.fill(r, s);
+      else r.due = s;
     }
     for (const [id, r] of this.rows) {
       if (!seen.has(id)) {
+        if (this.watch) this.watch.unobserve(r.tr);
         r.tr.remove();
         this.rows.delete(id);
       }
