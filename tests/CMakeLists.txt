@@ -177,6 +177,18 @@ if(TARGET musel_cli AND TARGET musel_view_bundle)
                    --modules ${MUSEL_VIEW_NODE_MODULES} --out ${CMAKE_CURRENT_BINARY_DIR}/web-live-view)
   set_tests_properties(web_live_view PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
+# The arena canvas in headless Chromium (web/test/live_arena.test.mjs): a DCM with the view and
+# the shipped arena (web_arena_server, since musel serve has no arena), robots sending poses.
+if(TARGET musel_view_assets AND MUSEL_BUILD_ROBOT)
+  add_executable(web_arena_server web_arena_server.cpp)
+  target_link_libraries(web_arena_server PRIVATE musel::robot musel::musel musel_view_assets)
+  target_compile_options(web_arena_server PRIVATE ${MUSEL_WARNINGS} -Wno-missing-field-initializers)
+  add_test(NAME web_live_arena
+           COMMAND ${MUSEL_NODE} ${PROJECT_SOURCE_DIR}/web/test/live_arena.test.mjs
+                   --server $<TARGET_FILE:web_arena_server> --source ${PROJECT_SOURCE_DIR}
+                   --modules ${MUSEL_VIEW_NODE_MODULES} --out ${CMAKE_CURRENT_BINARY_DIR}/web-live-arena)
+  set_tests_properties(web_live_arena PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+endif()
 if(TARGET musel_view_bundle)
   add_test(NAME web_sse_parser COMMAND ${MUSEL_NODE} ${PROJECT_SOURCE_DIR}/web/test/sse.test.mjs)
 endif()

@@ -168,6 +168,8 @@ export class arena_view {
       ctx.fill();
     }
     ctx.font = '12px system-ui, sans-serif';
+    // Where each robot was drawn, in canvas pixels, for the browser test to check the pixels.
+    c.dataset.drawn = JSON.stringify((arena.robots || []).map((r) => ({ name: r.name, x: px(r.x), y: py(r.y) })));
     for (const r of arena.robots || []) {
       const x = px(r.x);
       const y = py(r.y);

@@ -5,40 +5,22 @@
 //   node web/test/live_view.test.mjs --musel BIN --source DIR --modules NODE_MODULES --out DIR
 //
 // Exit 77 (ctest: skipped) when Chromium is absent, except under CI, where that fails.
-import { test, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';
-import { createRequire } from 'node:module';
 import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
 import { robot } from './robots.mjs';
+import { argumentsOf, chromiumOrSkip, launchBrowser, closeBrowser, reaped, until } from './browser.mjs';
 
-function argument(name, fallback) {
-  const i = process.argv.indexOf(name);
-  if (i >= 0 && i + 1 < process.argv.length) return process.argv[i + 1];
-  if (fallback !== undefined) return fallback;
-  console.error(`live_view.test.mjs: missing ${name}; usage: node live_view.test.mjs --musel BIN --source DIR --modules NODE_MODULES --out DIR`);
-  process.exit(2);
-}
-
+const argument = argumentsOf('node live_view.test.mjs --musel BIN --source DIR --modules NODE_MODULES --out DIR');
 const musel = path.resolve(argument('--musel'));
 const source = path.resolve(argument('--source'));
 const modules = path.resolve(argument('--modules'));
 const out = path.resolve(argument('--out'));
 const chromiumPath = argument('--chromium', process.env.MUSEL_CHROMIUM || '/usr/bin/chromium');
 const robotDir = path.join(source, 'examples', 'robot');
-
-if (!fs.existsSync(chromiumPath)) {
-  const why = `no Chromium at ${chromiumPath} (Debian: apt-get install chromium, or scripts/setup.sh)`;
-  if (process.env.CI) {
-    console.error(`live_view: ${why}: the browser tests cannot run, and under CI that fails`);
-    process.exit(1);
-  }
-  console.log(`live_view: SKIPPED: ${why}`);
-  process.exit(77);
-}
-const { chromium } = createRequire(path.join(modules, 'package.json'))('playwright-core');
+const chromium = chromiumOrSkip('live_view', chromiumPath, modules);
 
 fs.rmSync(out, { recursive: true, force: true });
 fs.mkdirSync(out, { recursive: true });
@@ -46,14 +28,8 @@ fs.mkdirSync(out, { recursive: true });
 // ---------------------------------------------------------------------------------------------
 // musel serve and the browser
 
-const children = [];
-process.on('exit', () => {
-  for (const c of children) if (c.exitCode === null) c.kill('SIGKILL');
-});
-// Whatever failed, no server outlives the tests (an open pipe would keep node waiting).
-after(() => {
-  for (const c of children) if (c.exitCode === null) c.kill('SIGKILL');
-});
+// Whatever failed, no server outlives the tests.
+const children = reaped();
 
 /// Starts musel serve with --json (its first stdout line says where it listens); resolves to
 /// {child, port, http, stderr()}.
@@ -123,23 +99,8 @@ async function getJson(server, p, token) {
   return JSON.parse(text);
 }
 
-async function launch() {
-  const profile = fs.mkdtempSync(path.join(os.tmpdir(), 'musel-chromium-'));
-  const context = await chromium.launchPersistentContext(profile, {
-    executablePath: chromiumPath,
-    headless: true,
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-    viewport: { width: 1400, height: 1000 },
-  });
-  context.profile = profile;
-  return context;
-}
-
-async function close(context) {
-  await context.close();
-  fs.rmSync(context.profile, { recursive: true, force: true });
-}
+const launch = () => launchBrowser(chromium, chromiumPath);
+const close = closeBrowser;
 
 /// Opens the page and records what it logs and every API answer it gets.
 async function open(context, url, token) {
@@ -162,21 +123,6 @@ async function open(context, url, token) {
   if (token) await page.addInitScript((t) => sessionStorage.setItem('musel.token', t), token);
   await page.goto(url);
   return page;
-}
-
-async function until(what, f, ms = 10000) {
-  const end = Date.now() + ms;
-  let last;
-  for (;;) {
-    try {
-      last = await f();
-      if (last) return last;
-    } catch (e) {
-      last = e;
-    }
-    if (Date.now() > end) throw new Error(`timed out after ${ms} ms waiting for ${what}${last instanceof Error ? `: ${last.message}` : ''}`);
-    await new Promise((r) => setTimeout(r, 100));
-  }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -81,20 +81,21 @@ export class robot {
     return this.next();
   }
 
-  async report(event) {
-    const r = await this.request({ type: 'event', event });
+  /// event: the event's name; pose: {x, y, angle} sent with it (the arena's), when given.
+  async report(event, pose) {
+    const r = await this.request(pose ? { type: 'event', event, pose } : { type: 'event', event });
     if (!r.ok) throw new Error(`the DCM refused '${event}' at '${this.last.state_name}': ${r.message}`);
     this.last = r;
     return r;
   }
 
   /// The next report of the walk, or null when the robot has nothing to report here.
-  step() {
+  step(pose) {
     const at = this.last;
-    if (at.decision) return this.report(at.decision);
+    if (at.decision) return this.report(at.decision, pose);
     const choices = this.uncontrollable.get(at.state_name) || [];
     if (!choices.length) return null;
-    return this.report(choices[Math.floor(this.random() * choices.length)]);
+    return this.report(choices[Math.floor(this.random() * choices.length)], pose);
   }
 
   async reset() {
