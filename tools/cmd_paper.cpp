@@ -11,7 +11,6 @@
 #include "musel/io/identification.hpp"
 #include "musel/robot/report/paper.hpp"
 #include "progress.hpp"
-#include "view_assets.hpp"
 
 namespace musel::cli {
 
@@ -61,15 +60,7 @@ void run_paper_command(const paper_args& a) {
     if (o.engine != paper_engine::enki) throw usage_error("--live needs --engine enki");
     // Port 0 (a free port, printed) is allowed, as for musel serve --http.
     const std::string& text = *a.live;
-    const bool any_port = text.size() > 2 && text.compare(text.size() - 2, 2, ":0") == 0;
-    auto [host, port] =
-        any_port ? parse_address(text.substr(0, text.size() - 1) + "1", "--live HOST:PORT")
-                 : parse_address(text, "--live HOST:PORT");
-    if (any_port) port = 0;
-    http_view_options v;
-    v.host = host;
-    v.port = port;
-    v.assets = view_assets();
+    http_view_options v = live_view_options(text, "--live HOST:PORT");
     try {
       http_view::check(v);
     } catch (const std::runtime_error&) {

@@ -19,7 +19,6 @@
 #include "musel/error.hpp"
 #include "musel/io/supervisor_file.hpp"
 #include "musel/synth/supervisor.hpp"
-#include "view_assets.hpp"
 
 namespace musel::cli {
 
@@ -179,19 +178,10 @@ void run_serve(const serve_args& a) {
   std::optional<http_view_options> view;
   if (a.http) {
     // Port 0 (a free port, printed) is allowed here, unlike a robot's --connect.
-    const std::string& text = *a.http;
-    const bool any_port = text.size() > 2 && text.compare(text.size() - 2, 2, ":0") == 0;
-    auto [host, port] =
-        any_port ? parse_address(text.substr(0, text.size() - 1) + "1", "--http HOST:PORT")
-                 : parse_address(text, "--http HOST:PORT");
-    if (any_port) port = 0;
-    http_view_options v;
-    v.host = host;
-    v.port = port;
+    http_view_options v = live_view_options(*a.http, "--http HOST:PORT");
     v.auth = o.auth;
     v.open_operator = a.http_operator;
     v.load = o.load;
-    v.assets = view_assets();
     v.tls = o.tls;
     v.max_streams = a.http_max_streams;
     if (!quiet) v.log = server_log(a.log_format, "http");

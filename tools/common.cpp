@@ -16,6 +16,7 @@
 #include "musel/io/format_loss.hpp"
 #include "musel/measure/measure.hpp"
 #include "progress.hpp"
+#include "view_assets.hpp"
 
 namespace musel::cli {
 
@@ -385,6 +386,17 @@ std::pair<std::string, std::uint16_t> parse_address(const std::string& text,
     throw usage_error(
         fmt::format("{}: port '{}' is not a number from 1 to 65535", what, port_text));
   return {host, static_cast<std::uint16_t>(port)};
+}
+
+http_view_options live_view_options(const std::string& text, std::string_view what) {
+  // parse_address refuses port 0 (a robot cannot connect to it); a listener may take it.
+  const bool any_port = text.size() > 2 && text.compare(text.size() - 2, 2, ":0") == 0;
+  auto [host, port] = parse_address(any_port ? text.substr(0, text.size() - 1) + "1" : text, what);
+  http_view_options v;
+  v.host = std::move(host);
+  v.port = any_port ? 0 : port;
+  v.assets = view_assets();
+  return v;
 }
 
 }  // namespace musel::cli

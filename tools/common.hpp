@@ -18,6 +18,7 @@
 #include "musel/automaton/automaton.hpp"
 #include "musel/compose/compose.hpp"
 #include "musel/dcm/client.hpp"
+#include "musel/dcm/http_view.hpp"
 #include "musel/error.hpp"
 #include "musel/io/model_file.hpp"
 
@@ -199,5 +200,10 @@ std::optional<tcp_link_tls> client_tls(const tls_client_args& args);
 /// "host:port" (IPv6 literals in brackets: "[::1]:5000"); a usage_error names `what` (the
 /// option or argument) otherwise.
 std::pair<std::string, std::uint16_t> parse_address(const std::string& text, std::string_view what);
+
+/// The live view's options for `--http HOST:PORT` (serve) and `--live HOST:PORT` (paper): the
+/// address as parse_address reads it but that port 0 is allowed (a free port, chosen when it
+/// binds), and the page's embedded files. A usage_error names `what`.
+http_view_options live_view_options(const std::string& text, std::string_view what);
 
 }  // namespace musel::cli
