@@ -8,10 +8,14 @@
 #include <benchmark/benchmark.h>
 #include <dirent.h>
 #include <httplib.h>
+#include <malloc.h>
+#include <pthread.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -63,10 +67,14 @@ struct run_result {
   std::vector<double> round_trips_ms;
   double updates_per_second = 0.0;  // per page
   std::uint64_t refused = 0;
-  std::size_t threads0 = 0, threads1 = 0, fds0 = 0, fds1 = 0, rss0 = 0, rss1 = 0;
+  std::size_t threads0 = 0, threads1 = 0, fds0 = 0, fds1 = 0, rss0 = 0, rss1 = 0, rss_trimmed = 0;
+  std::vector<std::size_t> rss_samples;  // KiB, every 10 s while measuring (with the view)
 };
 
-run_result run(std::size_t robots, std::size_t pages, double seconds, bool view_on) {
+// view: 0 off, 1 on (the view's threads at nice +10, as musel serve runs them), 2 on at the
+// robots' priority (http_view_options::nice = 0).
+run_result run(std::size_t robots, std::size_t pages, double seconds, int view_mode) {
+  const bool view_on = view_mode != 0;
   dcm_server_config c;
   c.plant = robot_plant();
   c.live = view_on;
@@ -77,7 +85,10 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, bool view_
   srv.start();
   std::optional<http_view> view;
   if (view_on) {
-    view.emplace(*d, http_view_options{.max_streams = std::max<std::size_t>(pages, 1) + 4});
+    http_view_options vo;
+    vo.max_streams = std::max<std::size_t>(pages, 1) + 4;
+    vo.nice = view_mode == 2 ? 0 : 10;
+    view.emplace(*d, std::move(vo));
     view->start();
   }
   const automaton& g = d->plant();
@@ -89,6 +100,7 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, bool view_
   std::vector<std::thread> fleet;
   for (std::size_t i = 0; i < robots; ++i)
     fleet.emplace_back([&, i] {
+      pthread_setname_np(pthread_self(), "bench-robot");
       std::vector<double> mine;
       std::mt19937_64 rng(i + 1);
       tcp_link link("127.0.0.1", srv.port());
@@ -130,6 +142,7 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, bool view_
   std::vector<std::thread> readers;
   for (std::size_t p = 0; view && p < pages; ++p)
     readers.emplace_back([&] {
+      pthread_setname_np(pthread_self(), "bench-page");
       httplib::Client stream("127.0.0.1", view->port());
       httplib::Client fetch("127.0.0.1", view->port());
       stream.set_read_timeout(30, 0);
@@ -158,7 +171,11 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, bool view_
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // pages open, robots settle
   measuring = true;
   const auto m0 = clock_type::now();
-  std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+  // RSS every 10 s while the pages read: a leak grows with the time, a cache plateaus.
+  for (double left = seconds; left > 0; left -= 10) {
+    std::this_thread::sleep_for(std::chrono::duration<double>(std::min(left, 10.0)));
+    if (view) r.rss_samples.push_back(rss_kib());
+  }
   measuring = false;
   const double measured = std::chrono::duration<double>(clock_type::now() - m0).count();
   close_pages = true;
@@ -169,6 +186,10 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, bool view_
     r.threads1 = entries("/proc/self/task");
     r.fds1 = entries("/proc/self/fd");
     r.rss1 = rss_kib();
+    // What glibc gives back when asked: the rest of rss1 - rss0 is memory in use (a leak) or
+    // thread stacks; what goes is freed memory the allocator's arenas kept.
+    malloc_trim(0);
+    r.rss_trimmed = rss_kib();
   }
   stop = true;
   for (std::thread& t : fleet) t.join();
@@ -183,10 +204,11 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, bool view_
 void BM_robots_with_live_view(benchmark::State& state) {
   const auto robots = static_cast<std::size_t>(state.range(0));
   const auto pages = static_cast<std::size_t>(state.range(1));
-  const bool view = state.range(2) != 0;
+  const auto mode = static_cast<int>(state.range(2));
+  const bool view = mode != 0;
   const double seconds = static_cast<double>(state.range(3));
   for (auto _ : state) {
-    run_result r = run(robots, pages, seconds, view);
+    run_result r = run(robots, pages, seconds, mode);
     state.counters["round_trips"] = static_cast<double>(r.round_trips_ms.size());
     state.counters["p50_ms"] = percentile(r.round_trips_ms, 0.50);
     state.counters["p99_ms"] = percentile(r.round_trips_ms, 0.99);
@@ -199,6 +221,10 @@ void BM_robots_with_live_view(benchmark::State& state) {
       state.counters["fds_after"] = static_cast<double>(r.fds1);
       state.counters["rss_kib"] = static_cast<double>(r.rss0);
       state.counters["rss_after_kib"] = static_cast<double>(r.rss1);
+      state.counters["rss_trimmed_kib"] = static_cast<double>(r.rss_trimmed);
+      std::string trace;
+      for (std::size_t kib : r.rss_samples) trace += " " + std::to_string(kib / 1024);
+      std::fprintf(stderr, "pages %zu: RSS every 10 s (MB):%s\n", pages, trace.c_str());
     }
   }
 }
@@ -234,18 +260,32 @@ void BM_session_event_in_process(benchmark::State& state) {
 }
 BENCHMARK(BM_session_event_in_process)->Arg(0)->Arg(1)->ArgName("live");
 
-// robots, pages, view, seconds: without and with the view, alternating, then the minute of
-// 100 streams.
+// robots, pages, view, seconds: without the view, with it, and with it at the robots'
+// priority, alternating, then the minute of 100 streams.
 BENCHMARK(BM_robots_with_live_view)
     ->Args({50, 0, 0, 10})
     ->Args({50, 10, 1, 10})
+    ->Args({50, 10, 2, 10})
     ->Args({50, 0, 0, 10})
     ->Args({50, 10, 1, 10})
+    ->Args({50, 10, 2, 10})
     ->Args({50, 100, 1, 60})
     ->ArgNames({"robots", "pages", "view", "seconds"})
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
+
+// MUSEL_BENCH_VIEW_LONG=1 adds 100 pages for three minutes (is the RSS growth a leak?).
+[[maybe_unused]] const bool long_run = [] {
+  if (std::getenv("MUSEL_BENCH_VIEW_LONG"))
+    benchmark::RegisterBenchmark("BM_robots_with_live_view", BM_robots_with_live_view)
+        ->Args({50, 100, 1, 180})
+        ->ArgNames({"robots", "pages", "view", "seconds"})
+        ->Iterations(1)
+        ->Unit(benchmark::kSecond)
+        ->UseRealTime();
+  return true;
+}();
 
 }  // namespace
 

@@ -5,7 +5,9 @@
 
 #include <fmt/format.h>
 
+#include <pthread.h>
 #include <spawn.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -13,6 +15,7 @@
 #include <algorithm>
 #include <asio.hpp>
 #include <atomic>
+#include <cerrno>
 #include <condition_variable>
 #include <ctime>
 #include <fstream>
@@ -66,6 +69,21 @@ void send_json(httplib::Response& res, const json& j) {
 
 json name_or_null(const automaton& g, std::optional<event_id> e) {
   return e ? json(g.events().name(*e)) : json(nullptr);
+}
+
+// The calling thread's nice value raised by `by` (at most 19), once per thread: the view's
+// threads yield to the robots' I/O thread (http_view_options::nice). Raising it needs no
+// privilege; a failure leaves the priority as it was.
+void yield_to_robots(int by) {
+  thread_local bool done = false;
+  if (done || by <= 0) return;
+  done = true;
+  // Named, so that top -H and perf show the view's threads apart from the robots'.
+  pthread_setname_np(pthread_self(), "musel-view");
+  const auto self = static_cast<id_t>(gettid());
+  errno = 0;
+  const int now = getpriority(PRIO_PROCESS, self);
+  if (errno == 0) setpriority(PRIO_PROCESS, self, std::min(19, now + by));
 }
 
 std::string listen_text(const std::string& host, std::uint16_t port) {
@@ -177,6 +195,7 @@ struct http_view::impl {
   std::unique_ptr<httplib::Server> svr;
   std::thread listener;
   std::thread broadcaster;
+  std::thread drawer;  // renders the plant's SVG once at start (see start())
   std::uint16_t port = 0;
   double started_wall = 0.0;  // the DCM's start, seconds since 1970
 
@@ -857,6 +876,12 @@ void http_view::start() {
   s.svr->set_read_timeout(10);
   s.svr->set_write_timeout(5);
   s.routes();
+  // Every request thread lowers its priority at its first request (the pool's threads may
+  // also inherit it from the listener).
+  s.svr->set_pre_routing_handler([by = s.o.nice](const httplib::Request&, httplib::Response&) {
+    yield_to_robots(by);
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
   const std::string where = listen_text(s.o.host, s.o.port);
   if (s.o.port == 0) {
     const int p = s.svr->bind_to_any_port(s.o.host);
@@ -868,8 +893,21 @@ void http_view::start() {
           fmt::format("--http: cannot listen on {}: {}", where, std::strerror(errno)));
     s.port = s.o.port;
   }
-  s.listener = std::thread([&s] { s.svr->listen_after_bind(); });
-  s.broadcaster = std::thread([&s] { s.broadcast(); });
+  s.listener = std::thread([&s] {
+    yield_to_robots(s.o.nice);
+    s.svr->listen_after_bind();
+  });
+  s.broadcaster = std::thread([&s] {
+    yield_to_robots(s.o.nice);
+    s.broadcast();
+  });
+  // Graphviz draws the plant now, at the caller's priority: drawn at a page's first request, on
+  // a request thread at nice +10 (and dot with it), it could take the page's first tens of
+  // seconds on a machine the robots keep busy.
+  s.drawer = std::thread([&s] {
+    std::string text;
+    s.plant_svg(text);
+  });
   s.started = true;
 }
 
@@ -885,6 +923,7 @@ void http_view::stop() {
   s.svr->stop();
   if (s.listener.joinable()) s.listener.join();
   if (s.broadcaster.joinable()) s.broadcaster.join();
+  if (s.drawer.joinable()) s.drawer.join();
   s.started = false;
 }
 

@@ -61,6 +61,11 @@ struct http_view_options {
   /// added. None: /api/arena answers 404. Not an object: the constructor throws
   /// std::invalid_argument.
   std::optional<std::string> arena;
+  /// Added to the nice value of the view's threads (its listener, request and stream threads
+  /// and the broadcaster; Linux, at most 19), so that on a busy machine the DCM's robot I/O
+  /// thread goes first and a burst of page work does not delay a robot's reply. 0: the same
+  /// priority as the robots.
+  int nice = 10;
   /// One line per start, operator action and refusal (no newline); any thread.
   std::function<void(std::string_view)> log;
 };
