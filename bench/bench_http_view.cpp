@@ -71,8 +71,8 @@ struct run_result {
   std::vector<std::size_t> rss_samples;  // KiB, every 10 s while measuring (with the view)
 };
 
-// view: 0 off, 1 on (the view's threads at nice +10, as musel serve runs them), 2 on at the
-// robots' priority (http_view_options::nice = 0).
+// view: 0 off, 1 on with the view's threads at nice +10 (http_view_options::nice = 10), 2 on
+// at the robots' priority (nice 0, the default, as musel serve runs it).
 run_result run(std::size_t robots, std::size_t pages, double seconds, int view_mode) {
   const bool view_on = view_mode != 0;
   dcm_server_config c;
@@ -260,8 +260,8 @@ void BM_session_event_in_process(benchmark::State& state) {
 }
 BENCHMARK(BM_session_event_in_process)->Arg(0)->Arg(1)->ArgName("live");
 
-// robots, pages, view, seconds: without the view, with it, and with it at the robots'
-// priority, alternating, then the minute of 100 streams.
+// robots, pages, view, seconds: without the view, with it at nice +10, and with it at the
+// robots' priority, alternating, then the minute of 100 streams (nice +10).
 BENCHMARK(BM_robots_with_live_view)
     ->Args({50, 0, 0, 10})
     ->Args({50, 10, 1, 10})

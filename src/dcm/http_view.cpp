@@ -71,15 +71,16 @@ json name_or_null(const automaton& g, std::optional<event_id> e) {
   return e ? json(g.events().name(*e)) : json(nullptr);
 }
 
-// The calling thread's nice value raised by `by` (at most 19), once per thread: the view's
-// threads yield to the robots' I/O thread (http_view_options::nice). Raising it needs no
-// privilege; a failure leaves the priority as it was.
+// Once per thread: names the calling thread musel-view and raises its nice value by `by`
+// (at most 19), so that the view's threads yield to the robots' I/O thread
+// (http_view_options::nice). Raising it needs no privilege; a failure leaves it as it was.
 void yield_to_robots(int by) {
   thread_local bool done = false;
-  if (done || by <= 0) return;
+  if (done) return;
   done = true;
   // Named, so that top -H and perf show the view's threads apart from the robots'.
   pthread_setname_np(pthread_self(), "musel-view");
+  if (by <= 0) return;
   const auto self = static_cast<id_t>(gettid());
   errno = 0;
   const int now = getpriority(PRIO_PROCESS, self);
@@ -901,9 +902,9 @@ void http_view::start() {
     yield_to_robots(s.o.nice);
     s.broadcast();
   });
-  // Graphviz draws the plant now, at the caller's priority: drawn at a page's first request, on
-  // a request thread at nice +10 (and dot with it), it could take the page's first tens of
-  // seconds on a machine the robots keep busy.
+  // Graphviz draws the plant now, at the caller's priority: at a page's first request it would
+  // keep that page waiting, and with http_view_options::nice it would run (dot with it) at the
+  // view's lower priority on a machine the robots keep busy.
   s.drawer = std::thread([&s] {
     std::string text;
     s.plant_svg(text);

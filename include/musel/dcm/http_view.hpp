@@ -63,9 +63,10 @@ struct http_view_options {
   std::optional<std::string> arena;
   /// Added to the nice value of the view's threads (its listener, request and stream threads
   /// and the broadcaster; Linux, at most 19), so that on a busy machine the DCM's robot I/O
-  /// thread goes first and a burst of page work does not delay a robot's reply. 0: the same
-  /// priority as the robots.
-  int nice = 10;
+  /// thread goes first and a burst of page work does not delay a robot's reply. 0 (the
+  /// default): the robots' priority. +10 halved the robots' p99 excess in bench_http_view but
+  /// starved the page on a machine with no core to spare (bench/README.md, "live view").
+  int nice = 0;
   /// One line per start, operator action and refusal (no newline); any thread.
   std::function<void(std::string_view)> log;
 };
