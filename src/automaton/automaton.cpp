@@ -52,15 +52,7 @@ bool check_rows_parallel(const csr_view& p, std::size_t n, std::vector<unsigned 
   constexpr std::size_t min_transitions = std::size_t{1} << 22;
   const std::size_t threads = std::min<std::size_t>(std::thread::hardware_concurrency(), 8);
   if (threads < 2 || p.transitions.size() < min_transitions) return false;
-  // Ranges of about equal numbers of transitions.
-  std::vector<std::size_t> bounds(threads + 1, n);
-  bounds[0] = 0;
-  for (std::size_t k = 1; k < threads; ++k) {
-    const std::uint64_t want = p.transitions.size() * k / threads;
-    bounds[k] = static_cast<std::size_t>(
-        std::lower_bound(p.offsets.begin(), p.offsets.end() - 1, want) - p.offsets.begin());
-    bounds[k] = std::max(bounds[k], bounds[k - 1]);
-  }
+  const std::vector<std::size_t> bounds = detail::entry_balanced_ranges(p.offsets, threads);
   std::vector<std::vector<unsigned char>> seen(threads, std::vector<unsigned char>(p.events, 0));
   std::vector<unsigned char> ok(threads, 0);
   std::vector<std::function<void()>> tasks;
@@ -203,7 +195,9 @@ std::size_t automaton::num_marked() const {
   return static_cast<std::size_t>(std::count(marked_.begin(), marked_.end(), 1));
 }
 
-automaton automaton::from_parts(parts p) {
+// What from_parts and from_borrowed share: the checks, and every member but the five arrays.
+template <class Parts>
+automaton automaton::checked_shell(Parts& p) {
   if (!p.events) p.events = std::make_shared<event_table>();
   if (p.offsets.empty()) throw model_error("automaton parts: per-state arrays differ in size");
   check_csr({p.offsets, p.transitions, p.events->size()}, p.chi.size(), p.marked.size(),
@@ -212,32 +206,28 @@ automaton automaton::from_parts(parts p) {
   a.name_ = std::move(p.name);
   a.events_ = std::move(p.events);
   a.alphabet_ = std::move(p.alphabet);
-  a.offsets_ = std::move(p.offsets);
-  a.transitions_ = std::move(p.transitions);
-  a.costs_ = std::move(p.costs);
-  a.chi_ = std::move(p.chi);
-  a.marked_ = std::move(p.marked);
   a.names_ = std::move(p.names);
   a.initial_ = p.initial;
   return a;
 }
 
+automaton automaton::from_parts(parts p) {
+  automaton a = checked_shell(p);
+  a.offsets_ = std::move(p.offsets);
+  a.transitions_ = std::move(p.transitions);
+  a.costs_ = std::move(p.costs);
+  a.chi_ = std::move(p.chi);
+  a.marked_ = std::move(p.marked);
+  return a;
+}
+
 automaton automaton::from_borrowed(borrowed_parts p) {
-  if (!p.events) p.events = std::make_shared<event_table>();
-  if (p.offsets.empty()) throw model_error("automaton parts: per-state arrays differ in size");
-  check_csr({p.offsets, p.transitions, p.events->size()}, p.chi.size(), p.marked.size(),
-            p.costs.size(), p.names.size(), p.initial, p.alphabet);
-  automaton a;
-  a.name_ = std::move(p.name);
-  a.events_ = std::move(p.events);
-  a.alphabet_ = std::move(p.alphabet);
+  automaton a = checked_shell(p);
   a.offsets_ = detail::array_store<std::uint64_t>::borrow(p.offsets, p.owner);
   a.transitions_ = detail::array_store<transition>::borrow(p.transitions, p.owner);
   if (!p.costs.empty()) a.costs_ = detail::array_store<double>::borrow(p.costs, p.owner);
   a.chi_ = detail::array_store<double>::borrow(p.chi, p.owner);
   a.marked_ = detail::array_store<unsigned char>::borrow(p.marked, p.owner);
-  a.names_ = std::move(p.names);
-  a.initial_ = p.initial;
   return a;
 }
 

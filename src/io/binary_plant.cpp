@@ -599,25 +599,10 @@ std::vector<T> copy_array(const unsigned char* p, std::uint64_t count) {
   return out;
 }
 
-// Row ranges [bounds[k], bounds[k + 1]) of about equal numbers of transitions, one a core.
-std::vector<std::uint64_t> row_ranges(const std::uint64_t* offsets, std::uint64_t states) {
-  const std::uint64_t parts = std::max(1u, std::min(8u, std::thread::hardware_concurrency()));
-  std::vector<std::uint64_t> bounds(parts + 1, states);
-  bounds[0] = 0;
-  const std::uint64_t total = offsets[states];
-  for (std::uint64_t k = 1; k < parts; ++k) {
-    const std::uint64_t want = total / parts * k;
-    bounds[k] =
-        static_cast<std::uint64_t>(std::lower_bound(offsets, offsets + states, want) - offsets);
-    bounds[k] = std::max(bounds[k], bounds[k - 1]);
-  }
-  return bounds;
-}
-
 // `check(lo, hi)` over the ranges, on the machine's cores; run_parallel rethrows the first
 // range's error, so the error is the first in order, as a serial pass would give.
 template <class Check>
-void check_in_parallel(const std::vector<std::uint64_t>& bounds, const Check& check) {
+void check_in_parallel(const std::vector<std::size_t>& bounds, const Check& check) {
   std::vector<std::function<void()>> tasks;
   for (std::size_t k = 0; k + 1 < bounds.size(); ++k)
     tasks.emplace_back([&, k] { check(bounds[k], bounds[k + 1]); });
@@ -732,7 +717,8 @@ automaton borrow_view(const plant_view& v, std::shared_ptr<const void> owner,
   p.marked = {marked, c.states};
   p.initial = initial_of(v);
   p.owner = std::move(owner);
-  const auto rows = row_ranges(offsets, c.states);
+  const auto rows = detail::entry_balanced_ranges(
+      {offsets, c.states + 1}, std::max(1u, std::min(8u, std::thread::hardware_concurrency())));
   // from_borrowed checks the rows on all cores; only when it finds a fault, or an event outside
   // the file's alphabet, does the located check run, to name the row and the reason.
   std::optional<automaton> g;

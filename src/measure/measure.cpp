@@ -240,6 +240,19 @@ struct pi_matrix {
   }
 };
 
+// After a parallel pass over the costs: on any invalid cost, validate_costs() throws the first
+// error in state order; otherwise τ and its rounding bound are the maxima of the parts'.
+void settle_costs(const automaton& g, pi_matrix& m, const std::vector<unsigned char>& bad,
+                  const std::vector<double>& tau, const std::vector<double>& tau_up) {
+  if (std::find(bad.begin(), bad.end(), 1) != bad.end()) {
+    validate_costs(g);
+    throw model_error("invalid event costs");  // validate_costs names the first offender
+  }
+  m.tau = m.tau_up = 0.0;
+  for (double t : tau) m.tau = std::max(m.tau, t);
+  for (double t : tau_up) m.tau_up = std::max(m.tau_up, t);
+}
+
 // Builds Π from the automaton's CSR in one parallel pass, in place of the transitions, summing
 // the costs of parallel transitions to one target (a 64-bit filter of the targets seen in the
 // row makes the search for an earlier entry rare). Rows shrink only when parallel transitions
@@ -308,12 +321,7 @@ pi_matrix build_pi(const automaton& g) {
     chunk_bad[c] = bad;
     chunk_merged[c] = merged;
   }
-  if (std::find(chunk_bad.begin(), chunk_bad.end(), 1) != chunk_bad.end()) {
-    validate_costs(g);
-    throw model_error("invalid event costs");  // validate_costs names the first offender
-  }
-  for (double t : chunk_tau) m.tau = std::max(m.tau, t);
-  for (double t : chunk_tau_up) m.tau_up = std::max(m.tau_up, t);
+  settle_costs(g, m, chunk_bad, chunk_tau, chunk_tau_up);
   if (std::find(chunk_merged.begin(), chunk_merged.end(), 1) == chunk_merged.end()) {
     std::copy(offsets.begin(), offsets.end(), m.row_ptr.begin());
   } else {
@@ -377,13 +385,7 @@ bool refresh_pi(pi_matrix& m, const automaton& g) {
     chunk_other[c] = other;
   }
   if (std::find(chunk_other.begin(), chunk_other.end(), 1) != chunk_other.end()) return false;
-  if (std::find(chunk_bad.begin(), chunk_bad.end(), 1) != chunk_bad.end()) {
-    validate_costs(g);
-    throw model_error("invalid event costs");
-  }
-  m.tau = m.tau_up = 0.0;
-  for (double t : chunk_tau) m.tau = std::max(m.tau, t);
-  for (double t : chunk_tau_up) m.tau_up = std::max(m.tau_up, t);
+  settle_costs(g, m, chunk_bad, chunk_tau, chunk_tau_up);
   return true;
 }
 
@@ -449,12 +451,7 @@ pi_matrix build_tiled_pi(const automaton& g, unsigned block_log2, std::size_t su
     panel_tau_up[p] = tau_up;
     panel_bad[p] = bad;
   }
-  if (std::find(panel_bad.begin(), panel_bad.end(), 1) != panel_bad.end()) {
-    validate_costs(g);
-    throw model_error("invalid event costs");  // validate_costs names the first offender
-  }
-  for (double x : panel_tau) m.tau = std::max(m.tau, x);
-  for (double x : panel_tau_up) m.tau_up = std::max(m.tau_up, x);
+  settle_costs(g, m, panel_bad, panel_tau, panel_tau_up);
   for (std::size_t k = 1; k < t.tile_ptr.size(); ++k) t.tile_ptr[k] += t.tile_ptr[k - 1];
   t.row_col.resize(trans.size());
   t.val.resize(trans.size());
@@ -537,13 +534,7 @@ bool refresh_tiled_pi(pi_matrix& m, const automaton& g) {
     panel_other[p] = other;
   }
   if (std::find(panel_other.begin(), panel_other.end(), 1) != panel_other.end()) return false;
-  if (std::find(panel_bad.begin(), panel_bad.end(), 1) != panel_bad.end()) {
-    validate_costs(g);
-    throw model_error("invalid event costs");
-  }
-  m.tau = m.tau_up = 0.0;
-  for (double x : panel_tau) m.tau = std::max(m.tau, x);
-  for (double x : panel_tau_up) m.tau_up = std::max(m.tau_up, x);
+  settle_costs(g, m, panel_bad, panel_tau, panel_tau_up);
   return true;
 }
 

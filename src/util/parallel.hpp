@@ -1,8 +1,11 @@
 #pragma once
 // Independent stages of an experiment on the machine's cores.
+#include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <exception>
 #include <functional>
+#include <span>
 #include <thread>
 #include <vector>
 
@@ -29,6 +32,22 @@ inline void run_parallel(std::vector<std::function<void()>> tasks, std::size_t t
   }
   for (auto& e : errors)
     if (e) std::rethrow_exception(e);
+}
+
+/// Row ranges [bounds[k], bounds[k + 1]) of a CSR's rows, `parts` of them, each with about the
+/// same number of entries (offsets has rows + 1 entries).
+inline std::vector<std::size_t> entry_balanced_ranges(std::span<const std::uint64_t> offsets,
+                                                      std::size_t parts) {
+  const std::size_t rows = offsets.size() - 1;
+  std::vector<std::size_t> bounds(parts + 1, rows);
+  bounds[0] = 0;
+  for (std::size_t k = 1; k < parts; ++k) {
+    const std::uint64_t want = offsets[rows] / parts * k;
+    bounds[k] = static_cast<std::size_t>(
+        std::lower_bound(offsets.begin(), offsets.end() - 1, want) - offsets.begin());
+    bounds[k] = std::max(bounds[k], bounds[k - 1]);
+  }
+  return bounds;
 }
 
 }  // namespace musel::detail

@@ -137,6 +137,8 @@ class automaton {
 
  private:
   friend class automaton_builder;
+  template <class Parts>
+  static automaton checked_shell(Parts& p);
   std::string name_;
   event_table_ptr events_;
   std::vector<unsigned char> alphabet_;
