@@ -1,5 +1,5 @@
-// The binary plant format (.mbp): layout, header, writer, memory-mapped reader and the row-block
-// reader of distributed engines (docs/model-format.md, "Binary plants").
+// The binary plant format (.mbp): layout, header, writer, reader (one read, CRCs on the fly) and
+// the row-block reader of distributed engines (docs/model-format.md, "Binary plants").
 #include "musel/io/binary_plant.hpp"
 
 #include <fcntl.h>
@@ -13,6 +13,8 @@
 #endif
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <bit>
 #include <cerrno>
 #include <cmath>
@@ -478,52 +480,172 @@ plant_view open_view(const unsigned char* data, std::uint64_t size, const std::s
   return v;
 }
 
-// A memory mapping of a whole file, read-only, unmapped on destruction.
+// A file's bytes in memory, unmapped on destruction: either a read-only mapping of the file
+// (map_file) or anonymous memory it was read into (load_file).
 struct mapping {
   void* base = MAP_FAILED;
-  std::uint64_t size = 0;
+  std::uint64_t size = 0;    // the file's bytes
+  std::uint64_t mapped = 0;  // bytes to unmap
   mapping() = default;
   mapping(const mapping&) = delete;
   mapping& operator=(const mapping&) = delete;
   ~mapping() {
-    if (base != MAP_FAILED && size > 0) ::munmap(base, size);
+    if (base != MAP_FAILED && mapped > 0) ::munmap(base, mapped);
   }
   const unsigned char* bytes() const {
     return size ? static_cast<const unsigned char*>(base) : nullptr;
   }
 };
 
-// Opens and maps `file`, with the errors of the other readers for a missing file, a folder or a
-// device; a pipe cannot be mapped.
-std::unique_ptr<mapping> map_file(const std::filesystem::path& file, bool whole) {
-  const std::string source = file.string();
-  auto fail_open = [&](const std::string& message) -> void {
-    throw parse_error(diagnostic{source, 0, 0, message});
-  };
-  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) fail_open(fmt::format("cannot open the binary plant: {}", std::strerror(errno)));
-  struct closer {
-    int fd;
-    ~closer() { ::close(fd); }
-  } closed{fd};
-  struct stat st {};
-  if (::fstat(fd, &st) != 0)
-    fail_open(fmt::format("cannot read the binary plant: {}", std::strerror(errno)));
-  if (S_ISDIR(st.st_mode)) fail_open("is a folder, not a binary plant");
-  if (!S_ISREG(st.st_mode))
-    fail_open(
-        "is not a regular file: a binary plant is memory-mapped, so it cannot come from a pipe "
-        "or a device");
-  auto m = std::make_unique<mapping>();
-  m->size = static_cast<std::uint64_t>(st.st_size);
-  if (m->size == 0) return m;
-  // A whole read touches every page: populated at once, not one fault per 4 KiB.
-  m->base = ::mmap(nullptr, m->size, PROT_READ, MAP_PRIVATE | (whole ? MAP_POPULATE : 0), fd, 0);
-  if (m->base == MAP_FAILED) {
-    m->size = 0;
-    fail_open(fmt::format("cannot map the binary plant: {}", std::strerror(errno)));
+// Opens `file` for reading, with the errors of the other readers for a missing file, a folder
+// or a device; a pipe cannot be read this way. Returns the descriptor and the file's size.
+struct open_file {
+  int fd = -1;
+  std::uint64_t size = 0;
+  open_file(const std::filesystem::path& file) {
+    const std::string source = file.string();
+    auto fail_open = [&](const std::string& message) -> void {
+      if (fd >= 0) ::close(fd);
+      throw parse_error(diagnostic{source, 0, 0, message});
+    };
+    fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) fail_open(fmt::format("cannot open the binary plant: {}", std::strerror(errno)));
+    struct stat st {};
+    if (::fstat(fd, &st) != 0)
+      fail_open(fmt::format("cannot read the binary plant: {}", std::strerror(errno)));
+    if (S_ISDIR(st.st_mode)) fail_open("is a folder, not a binary plant");
+    if (!S_ISREG(st.st_mode))
+      fail_open(
+          "is not a regular file: a binary plant is read by its offsets, so it cannot come from "
+          "a pipe or a device");
+    size = static_cast<std::uint64_t>(st.st_size);
   }
+  open_file(const open_file&) = delete;
+  open_file& operator=(const open_file&) = delete;
+  ~open_file() { ::close(fd); }
+};
+
+// Maps `file` read-only, for the readers that touch a part of it (the info, a block of rows).
+std::unique_ptr<mapping> map_file(const std::filesystem::path& file) {
+  const open_file f(file);
+  auto m = std::make_unique<mapping>();
+  if (f.size == 0) return m;
+  m->base = ::mmap(nullptr, f.size, PROT_READ, MAP_PRIVATE, f.fd, 0);
+  if (m->base == MAP_FAILED)
+    throw parse_error(diagnostic{
+        file.string(), 0, 0, fmt::format("cannot map the binary plant: {}", std::strerror(errno))});
+  m->size = m->mapped = f.size;
   return m;
+}
+
+// The whole file read into fresh memory (huge pages where the kernel has them), on the
+// machine's cores, each CRC computed on the piece just read while it is still in cache.
+// Why not a mapping (bench/README.md, "binary plants"): the first pass over a freshly mapped
+// file's 4 KiB pages ran at 2-3 GB/s on the benchmark machine, a copy out of the page cache at
+// 7-8 GB/s a core, and a file that another process truncates while it is mapped kills the
+// reader with SIGBUS, where a read sees a short file and says so.
+struct loaded_file {
+  std::shared_ptr<const mapping> bytes;
+  // CRC-32 of each section as the file's own table places it (clamped to the file), valid for
+  // the layout once open_view has checked the table against the counts.
+  std::array<std::uint32_t, binary_plant_sections> crc{};
+};
+
+loaded_file load_file(const std::filesystem::path& file) {
+  const std::string source = file.string();
+  const open_file f(file);
+  auto m = std::make_shared<mapping>();
+  loaded_file out;
+  if (f.size == 0) {
+    out.bytes = std::move(m);
+    return out;
+  }
+  constexpr std::uint64_t huge = std::uint64_t{2} << 20;
+  const std::uint64_t mapped = (f.size + huge - 1) & ~(huge - 1);
+  m->base = ::mmap(nullptr, mapped, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (m->base == MAP_FAILED)
+    throw parse_error(
+        diagnostic{source, 0, 0,
+                   fmt::format("cannot allocate {} bytes to read the binary plant: {}", f.size,
+                               std::strerror(errno))});
+  m->mapped = mapped;
+  m->size = f.size;
+  detail::advise_huge_pages(m->base, mapped);
+  auto* data = static_cast<unsigned char*>(m->base);
+
+  // Reads [lo, hi) of the file into data + lo; false if the file ended first.
+  std::atomic<int> read_errno{0};
+  auto read_range = [&](std::uint64_t lo, std::uint64_t hi) {
+    while (lo < hi) {
+      const ssize_t got = ::pread(f.fd, data + lo, hi - lo, static_cast<off_t>(lo));
+      if (got < 0 && errno == EINTR) continue;
+      if (got <= 0) {
+        read_errno = got < 0 ? errno : -1;
+        return false;
+      }
+      lo += static_cast<std::uint64_t>(got);
+    }
+    return true;
+  };
+  // The header first: its section table says where the CRCs' pieces start and end.
+  const std::uint64_t head = std::min<std::uint64_t>(f.size, binary_plant_header_size);
+  std::array<std::pair<std::uint64_t, std::uint64_t>, binary_plant_sections> extent{};
+  if (read_range(0, head) && head == binary_plant_header_size)
+    for (std::size_t k = 0; k < binary_plant_sections; ++k) {
+      const unsigned char* e = data + at_table + k * table_entry;
+      const std::uint64_t lo = std::min(get64(e), f.size);
+      extent[k] = {lo, lo + std::min(get64(e + 8), f.size - lo)};
+    }
+  // The rest in pieces of 1 MiB, each thread a contiguous range, each section's CRC continued
+  // piece by piece within a range and the ranges' CRCs joined in order.
+  constexpr std::uint64_t piece = std::uint64_t{1} << 20;
+  const unsigned threads = f.size - head < (std::uint64_t{64} << 20)
+                               ? 1u
+                               : std::max(1u, std::min(4u, std::thread::hardware_concurrency()));
+  struct partial {
+    std::uint32_t crc = 0;
+    std::uint64_t bytes = 0;
+  };
+  std::vector<std::array<partial, binary_plant_sections>> parts(threads);
+  std::vector<std::function<void()>> tasks;
+  const std::uint64_t span = (f.size - head + threads - 1) / threads;
+  for (unsigned t = 0; t < threads; ++t)
+    tasks.push_back([&, t] {
+      const std::uint64_t lo = std::min(f.size, head + t * span), hi = std::min(f.size, lo + span);
+      for (std::uint64_t at = lo; at < hi; at += piece) {
+        const std::uint64_t end = std::min(hi, at + piece);
+        if (!read_range(at, end)) return;
+        for (std::size_t k = 0; k < binary_plant_sections; ++k) {
+          const std::uint64_t a = std::max(at, extent[k].first),
+                              b = std::min(end, extent[k].second);
+          if (a >= b) continue;
+#ifdef MUSEL_WITH_ISAL
+          parts[t][k].crc = crc32_gzip_refl(parts[t][k].crc, data + a, b - a);
+#else
+          parts[t][k].crc = static_cast<std::uint32_t>(
+              crc32(parts[t][k].crc, data + a, static_cast<uInt>(b - a)));
+#endif
+          parts[t][k].bytes += b - a;
+        }
+      }
+    });
+  detail::run_parallel(std::move(tasks), threads);
+  if (read_errno != 0)
+    throw parse_error(diagnostic{
+        source, 0, 0,
+        read_errno > 0
+            ? fmt::format("cannot read the binary plant: {}", std::strerror(read_errno))
+            : fmt::format("the file ended before its {} bytes were read: it was truncated "
+                          "while it was being read",
+                          f.size)});
+  for (std::size_t k = 0; k < binary_plant_sections; ++k) {
+    uLong crc = parts[0][k].crc;
+    for (unsigned t = 1; t < threads; ++t)
+      crc = crc32_combine(crc, parts[t][k].crc, static_cast<z_off_t>(parts[t][k].bytes));
+    out.crc[k] = static_cast<std::uint32_t>(crc);
+  }
+  out.bytes = std::move(m);
+  return out;
 }
 
 // Checks rows [first, last) of the CSR arrays: monotone offsets within the transitions,
@@ -563,6 +685,8 @@ void check_rows(const plant_view& v, const std::uint64_t* offsets, const transit
   }
 }
 
+constexpr std::uint64_t exponent_bits = 0x7ff0000000000000ULL;
+
 void check_values(const double* chi, const unsigned char* marked, const double* costs,
                   std::uint64_t n, std::uint64_t m, std::uint64_t first_state,
                   std::uint64_t first_transition, const std::string& source) {
@@ -574,7 +698,13 @@ void check_values(const double* chi, const unsigned char* marked, const double* 
       fail(source, section_where(binary_plant_section::marked),
            fmt::format("state {}: flag {} is not 0 or 1", first_state + s, marked[s]));
   }
-  if (costs)
+  if (!costs) return;
+  // A branch-free pass first (the exponent bits of every cost; it vectorises and runs at memory
+  // speed), the located one only when it finds a NaN or an infinity.
+  std::uint64_t all = 0;
+  for (std::uint64_t i = 0; i < m; ++i)
+    all |= (std::bit_cast<std::uint64_t>(costs[i]) & exponent_bits) == exponent_bits;
+  if (all)
     for (std::uint64_t i = 0; i < m; ++i)
       if (!std::isfinite(costs[i]))
         fail(source, section_where(binary_plant_section::costs),
@@ -609,14 +739,16 @@ void check_in_parallel(const std::vector<std::size_t>& bounds, const Check& chec
   detail::run_parallel(std::move(tasks), tasks.size());
 }
 
-void check_all_crcs(const plant_view& v, const std::string& source) {
+// `known`: the sections' CRCs computed as the file was read (load_file), else computed here.
+void check_all_crcs(const plant_view& v, const std::string& source,
+                    const std::array<std::uint32_t, binary_plant_sections>* known = nullptr) {
   const binary_plant_layout& l = v.layout();
   // Every CRC first: a corrupted file is named as such, not by whatever value it broke.
   for (std::size_t k = 2; k < binary_plant_sections; ++k) {
     const auto s = static_cast<binary_plant_section>(k);
     const binary_plant_extent& x = l.section[k];
     const std::uint32_t want = v.info.header.crc[k];
-    const std::uint32_t got = x.size ? crc_of(v.data + x.offset, x.size) : 0;
+    const std::uint32_t got = !x.size ? 0 : known ? (*known)[k] : crc_of(v.data + x.offset, x.size);
     if (want != got)
       fail(source, section_where(s),
            fmt::format("CRC-32 mismatch (stored {:08x}, computed {:08x} over bytes {}..{}): "
@@ -694,9 +826,10 @@ automaton copy_view(const plant_view& v, const std::string& source) {
 // check of the rows, both on all cores, and no copy or fresh memory (bench/README.md,
 // "binary plants"). Errors are the same, in the same order, as copy_view's.
 automaton borrow_view(const plant_view& v, std::shared_ptr<const void> owner,
-                      const std::string& source) {
+                      const std::string& source,
+                      const std::array<std::uint32_t, binary_plant_sections>* known_crcs) {
   const binary_plant_counts& c = v.layout().counts;
-  check_all_crcs(v, source);
+  check_all_crcs(v, source, known_crcs);
   const auto* offsets = reinterpret_cast<const std::uint64_t*>(v.at(binary_plant_section::offsets));
   const auto* trans = reinterpret_cast<const transition*>(v.at(binary_plant_section::transitions));
   const auto* costs = (c.flags & binary_plant_has_costs)
@@ -756,21 +889,21 @@ automaton parse_binary_plant(std::span<const unsigned char> bytes, const std::st
 }
 
 binary_plant_info read_binary_plant_info(const std::filesystem::path& file) {
-  const auto m = map_file(file, false);
+  const auto m = map_file(file);
   return open_view(m->bytes(), m->size, file.string()).info;
 }
 
 automaton read_binary_plant(const std::filesystem::path& file) {
-  std::shared_ptr<const mapping> m = map_file(file, true);
-  const plant_view v = open_view(m->bytes(), m->size, file.string());
+  const loaded_file f = load_file(file);
+  const plant_view v = open_view(f.bytes->bytes(), f.bytes->size, file.string());
   if (!little_endian_host()) return copy_view(v, file.string());
-  return borrow_view(v, std::move(m), file.string());
+  return borrow_view(v, f.bytes, file.string(), &f.crc);
 }
 
 binary_plant_rows read_binary_plant_rows(const std::filesystem::path& file, std::uint64_t first,
                                          std::uint64_t last) {
   const std::string source = file.string();
-  const auto m = map_file(file, false);
+  const auto m = map_file(file);
   const plant_view v = open_view(m->bytes(), m->size, source);
   const binary_plant_counts& c = v.layout().counts;
   if (first > last || last > c.states)

@@ -138,7 +138,8 @@ struct binary_plant_info {
 /// parse_error "FILE: binary plant: SECTION: what is wrong" (byte offsets in the message).
 binary_plant_info read_binary_plant_info(const std::filesystem::path& file);
 
-/// Reads a whole binary plant through a memory mapping. Every count, offset, size, CRC and
+/// Reads a whole binary plant (one read into memory, on all cores, each section's CRC taken as
+/// it is read; the automaton then uses those bytes in place). Every count, offset, size, CRC and
 /// index is checked before use: a truncated or corrupted file is a parse_error naming the
 /// file, the section and what is wrong (a CRC mismatch names the section), never a crash.
 ///
@@ -166,7 +167,7 @@ binary_plant_rows read_binary_plant_rows(const std::filesystem::path& file, std:
                                          std::uint64_t last);
 
 /// Parses a binary plant held in memory (`source` names it in errors): what
-/// read_binary_plant does after mapping the file; for fuzzing and tests.
+/// read_binary_plant does after reading the file; for fuzzing and tests.
 automaton parse_binary_plant(std::span<const unsigned char> bytes, const std::string& source);
 
 /// True when `file`'s extension is .mbp (any case): how read_model, write_automaton and the
