@@ -98,30 +98,6 @@ struct decision_process {
     return k >= 1 || !keeps_one(s);
   }
 
-  // Q(s, current action) given μ: one Bellman step of the closed loop's equation at s, with
-  // exactly the costs apply() gives the closed loop.
-  double q_value(state_id s, std::span<const double> mu, const flags& en) const {
-    double all = 0.0;
-    double enabled_sum = 0.0;
-    double enabled_mass = 0.0;
-    double disabled_mass = 0.0;
-    std::size_t disabled = 0;
-    for (auto i = off[s]; i < off[s + 1]; ++i) {
-      all += cost[i];
-      if (en[i]) {
-        enabled_sum += cost[i] * mu[tr[i].target];
-        enabled_mass += cost[i];
-      } else {
-        disabled_mass += cost[i];
-        ++disabled;
-      }
-    }
-    if (disabled == 0) return chi[s] + enabled_sum;
-    if (conv == convention::redistribute)
-      return enabled_mass > 0.0 ? chi[s] + enabled_sum * (all / enabled_mass) : chi[s];
-    return chi[s] + enabled_sum + disabled_mass * mu[s];
-  }
-
   struct candidate {
     double p;       // cost
     double m;       // μ of the target
@@ -136,12 +112,19 @@ struct decision_process {
 
   // The best one-step value at s over the whole action space, and (in `c`, flag `chosen`)
   // the most permissive action within `tie` of it.
-  double best_action(state_id s, std::span<const double> mu, scratch& w, double tie) const {
+  // With `en`, also `*now`: Q(s, the action of `en`) given μ, one Bellman step of the closed
+  // loop's equation at s with exactly the costs apply() gives the closed loop, or −∞ where that
+  // action is not in the action space; from the same reads of μ as the best action (one pass
+  // over the row instead of two).
+  double best_action(state_id s, std::span<const double> mu, scratch& w, double tie,
+                     const flags* en = nullptr, double* now = nullptr) const {
     std::vector<candidate>& c = w.c;
     std::vector<double>& v = w.v;
     double u_mass = 0.0;
     double u_sum = 0.0;
     double all = 0.0;
+    double enabled_sum = 0.0, enabled_mass = 0.0, disabled_mass = 0.0;
+    std::size_t disabled = 0, enabled_controllable = 0;
     c.clear();
     for (auto i = off[s]; i < off[s + 1]; ++i) {
       all += cost[i];
@@ -152,6 +135,28 @@ struct decision_process {
         u_mass += cost[i];
         u_sum += cost[i] * m;
       }
+      if (en) {
+        if ((*en)[i]) {
+          enabled_sum += cost[i] * m;
+          enabled_mass += cost[i];
+          enabled_controllable += controllable[i];
+        } else {
+          disabled_mass += cost[i];
+          ++disabled;
+        }
+      }
+    }
+    if (en) {
+      const bool ok = single ? enabled_controllable == 1
+                             : enabled_controllable >= 1 || !keeps_one(s);
+      if (!ok)
+        *now = minus_infinity;
+      else if (disabled == 0)
+        *now = chi[s] + enabled_sum;
+      else if (conv == convention::redistribute)
+        *now = enabled_mass > 0.0 ? chi[s] + enabled_sum * (all / enabled_mass) : chi[s];
+      else
+        *now = chi[s] + enabled_sum + disabled_mass * mu[s];
     }
     const double x = chi[s];
     if (c.empty()) return x + u_sum;
@@ -299,13 +304,13 @@ class evaluator {
     }
     eval_.swap_costs(spare_);
     for (state_id s = 0; s < n; ++s) eval_.set_chi(s, alpha == 1.0 ? chi_[s] : chi_[s] / alpha);
-    guess_.clear();
-    if (!warm.empty()) {
+    // The warm start as it is, or scaled by 1/α into a buffer of its own.
+    options.warm_start = warm;
+    if (!warm.empty() && alpha != 1.0) {
       guess_.assign(warm.begin(), warm.end());
-      if (alpha != 1.0)
-        for (double& x : guess_) x /= alpha;
+      for (double& x : guess_) x /= alpha;
+      options.warm_start = guess_;
     }
-    options.warm_start = guess_;
     options.tolerance /= alpha;
     measure_result r = workspace_.measure(eval_, options);
     if (alpha != 1.0) {
@@ -352,8 +357,8 @@ std::size_t improve_optimal(const decision_process& dp, std::span<const double> 
     for (std::int64_t si = 0; si < n; ++si) {
       const auto s = static_cast<state_id>(si);
       if (!dp.has_controllable[s]) continue;
-      const double now = dp.feasible(s, current) ? dp.q_value(s, mu, current) : minus_infinity;
-      const double best = dp.best_action(s, mu, w, tol / 2);
+      double now = minus_infinity;
+      const double best = dp.best_action(s, mu, w, tol / 2, &current, &now);
       if (!(best > now + tol)) continue;
       bool differs = false;
       for (const auto& e : w.c) {
