@@ -9,6 +9,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <utility>
 #ifdef __GLIBC__
 #include <malloc.h>
 #endif
@@ -84,27 +85,61 @@ std::string broadcast_message(const std::string& mine, int root) {
 
 // The rows' targets as indices into an extended vector [this rank's rows | ghosts], the
 // ghosts being the distinct targets owned by other ranks, ascending; and the scatter that
-// fills the ghost part from a distributed vector.
+// fills the ghost part from a distributed vector. The far transitions are sorted by target as
+// (target, transition) pairs with an LSD radix sort over the bits a state id needs, so that
+// the ghost list and every far transition's index come out of one linear pass over the sorted
+// pairs (no binary search per transition, no hash table, memory linear in the far transitions
+// and independent of the plant's size).
 class ghosts {
  public:
   explicit ghosts(const row_block& rows) : nr_(rows.num_rows()) {
-    const auto first = rows.first, last = rows.last;
-    std::vector<PetscInt> far;
-    for (const auto& t : rows.transitions)
-      if (t.target < first || t.target >= last) far.push_back(static_cast<PetscInt>(t.target));
-    std::sort(far.begin(), far.end());
-    far.erase(std::unique(far.begin(), far.end()), far.end());
-    global_ = std::move(far);
-    col_.resize(rows.transitions.size());
-    for (std::size_t k = 0; k < rows.transitions.size(); ++k) {
-      const state_id t = rows.transitions[k].target;
-      if (t >= first && t < last) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::uint64_t first = rows.first, last = rows.last;
+    const std::size_t m = rows.transitions.size();
+    if (m > std::numeric_limits<std::uint32_t>::max())
+      throw model_error(
+          fmt::format("a rank's rows hold {} transitions, more than 2^32: run on more ranks", m));
+    col_.resize(m);
+    std::size_t far = 0;
+    for (std::size_t k = 0; k < m; ++k) {
+      const std::uint64_t t = rows.transitions[k].target;
+      if (t >= first && t < last)
         col_[k] = static_cast<std::uint32_t>(t - first);
-      } else {
-        const auto at = std::lower_bound(global_.begin(), global_.end(), static_cast<PetscInt>(t));
-        col_[k] = static_cast<std::uint32_t>(nr_ + static_cast<std::size_t>(at - global_.begin()));
-      }
+      else
+        ++far;
     }
+    std::vector<std::uint64_t> pairs(far), spare(far);
+    for (std::size_t k = 0, at = 0; k < m; ++k) {
+      const std::uint64_t t = rows.transitions[k].target;
+      if (t < first || t >= last) pairs[at++] = t << 32 | k;
+    }
+    std::size_t bits = 1;
+    while (bits < 32 && (std::uint64_t{1} << bits) < rows.num_states) ++bits;
+    const std::size_t passes = (bits + 10) / 11, digit = (bits + passes - 1) / passes;
+    const std::uint64_t mask = (std::uint64_t{1} << digit) - 1;
+    std::vector<std::size_t> count(std::size_t{1} << digit);
+    for (std::size_t p = 0; p < passes; ++p) {
+      const std::size_t shift = 32 + p * digit;
+      std::fill(count.begin(), count.end(), 0);
+      for (const std::uint64_t x : pairs) ++count[(x >> shift) & mask];
+      std::size_t sum = 0;
+      for (auto& c : count) sum += std::exchange(c, sum);
+      for (const std::uint64_t x : pairs) spare[count[(x >> shift) & mask]++] = x;
+      pairs.swap(spare);
+    }
+    spare = {};
+    std::size_t distinct = 0;
+    for (std::size_t j = 0; j < far; ++j)
+      distinct += j == 0 || (pairs[j] >> 32) != (pairs[j - 1] >> 32);
+    if (nr_ + distinct > std::numeric_limits<std::uint32_t>::max())
+      throw model_error("a rank's rows and ghosts exceed 2^32: run on more ranks");
+    global_.reserve(distinct);
+    for (const std::uint64_t x : pairs) {
+      const auto t = static_cast<PetscInt>(x >> 32);
+      if (global_.empty() || global_.back() != t) global_.push_back(t);
+      col_[x & 0xffffffffu] = static_cast<std::uint32_t>(nr_ + global_.size() - 1);
+    }
+    seconds_ = seconds_since(t0);
   }
   ~ghosts() {
     if (scatter_) VecScatterDestroy(&scatter_);
@@ -138,6 +173,7 @@ class ghosts {
 
   std::size_t rows() const { return nr_; }
   std::size_t count() const { return global_.size(); }
+  double seconds() const { return seconds_; }
   std::span<const PetscInt> global() const { return global_; }
   std::span<const std::uint32_t> col() const { return col_; }
   // The global id of an extended index.
@@ -152,6 +188,7 @@ class ghosts {
   IS is_ = nullptr;
   Vec local_ = nullptr;
   VecScatter scatter_ = nullptr;
+  double seconds_ = 0.0;
 };
 
 // One linear system (I − Π)x = χ on the rows' pattern: Π's entry per transition is
@@ -207,41 +244,79 @@ class petsc_system {
     if (total != rows.num_states)
       throw model_error(fmt::format("the ranks' row blocks cover {} rows of a {}-state plant",
                                     total, rows.num_states));
-    // Each row's distinct columns, the diagonal first: the pattern and the preallocation.
-    row_ptr_.assign(nr + 1, 0);
-    std::vector<PetscInt> d_nnz(nr, 0), o_nnz(nr, 0);
-    std::vector<PetscInt> cols;
-    slot_.resize(rows.transitions.size());
+    // The rank's rows of I − Π as PETSc's two CSR blocks, built here in one pass over the
+    // transitions and handed over as they are (MatCreateMPIAIJWithSplitArrays: no copy, no
+    // MatSetValues): the diagonal block (columns of this rank's rows, numbered from `first`)
+    // and the off-diagonal block (the other columns, given as global ids; PETSc renumbers them
+    // in place to its ghost list, which is this rank's ghost list, ascending). Each row's
+    // distinct columns are sorted, the parallel transitions of a row merged and the diagonal
+    // always present; every transition remembers its entry's place in its row (the diagonal
+    // block's entries first), so that solve() writes the values of any policy straight into the
+    // two value arrays.
     const auto col = g_.col();
+    const auto global = g_.global();
+    std::size_t near = 0;
+    for (const std::uint32_t c : col) near += c < nr;
+    const std::size_t far = col.size() - near;
+    constexpr auto index_max = static_cast<std::size_t>(std::numeric_limits<PetscInt>::max());
+    if (nr + near > index_max || far > index_max)
+      throw model_error(fmt::format(
+          "a rank's rows hold {} matrix entries, more than PETSc's {}-bit indices address: run "
+          "on more ranks",
+          nr + near + far, 8 * sizeof(PetscInt)));
+    di_.resize(nr + 1);
+    oi_.resize(nr + 1);
+    di_[0] = oi_[0] = 0;
+    dj_.reserve(std::max<std::size_t>(1, nr + near));
+    oj_.reserve(std::max<std::size_t>(1, far));
+    slot_.resize(col.size());
+    diag_.resize(nr);
+    constexpr std::uint32_t no_transition = std::numeric_limits<std::uint32_t>::max();
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> row;  // (column, transition)
+    row.reserve(64);
     for (std::size_t i = 0; i < nr; ++i) {
-      const PetscInt diag = static_cast<PetscInt>(rows.first + i);
-      cols.assign(1, diag);
+      row.clear();
+      row.emplace_back(static_cast<std::uint32_t>(i), no_transition);
       for (auto k = rows.offsets[i]; k < rows.offsets[i + 1]; ++k)
-        cols.push_back(g_.global_of(col[k], rows.first));
-      std::sort(cols.begin() + 1, cols.end());
-      cols.erase(std::unique(cols.begin() + 1, cols.end()), cols.end());
-      cols.erase(std::remove(cols.begin() + 1, cols.end(), diag), cols.end());
-      for (auto k = rows.offsets[i]; k < rows.offsets[i + 1]; ++k) {
-        const PetscInt c = g_.global_of(col[k], rows.first);
-        slot_[k] = static_cast<std::uint32_t>(
-            c == diag ? 0 : std::lower_bound(cols.begin() + 1, cols.end(), c) - cols.begin());
+        row.emplace_back(col[k], static_cast<std::uint32_t>(k));
+      if (row.size() <= 32) {
+        for (std::size_t a = 1; a < row.size(); ++a)
+          for (std::size_t b = a; b > 0 && row[b - 1].first > row[b].first; --b)
+            std::swap(row[b - 1], row[b]);
+      } else {
+        std::sort(row.begin(), row.end());
       }
-      for (PetscInt c : cols) {
-        if (c >= static_cast<PetscInt>(rows.first) && c < static_cast<PetscInt>(rows.last))
-          ++d_nnz[i];
-        else
-          ++o_nnz[i];
+      // Sorted by extended index: this rank's columns first (ascending), then the ghosts
+      // (ascending in global id, as the ghost list is).
+      std::uint32_t at = 0, previous = no_transition;
+      for (const auto& [c, k] : row) {
+        if (c != previous) {
+          if (previous != no_transition) ++at;
+          previous = c;
+          if (c < nr)
+            dj_.push_back(static_cast<PetscInt>(c));
+          else
+            oj_.push_back(global[c - nr]);
+        }
+        (k == no_transition ? diag_[i] : slot_[k]) = at;
       }
-      row_ptr_[i + 1] = row_ptr_[i] + cols.size();
-      col_idx_.insert(col_idx_.end(), cols.begin(), cols.end());
+      di_[i + 1] = static_cast<PetscInt>(dj_.size());
+      oi_[i + 1] = static_cast<PetscInt>(oj_.size());
     }
+    da_.reserve(std::max<std::size_t>(1, dj_.size()));
+    da_.assign(dj_.size(), 0.0);
+    oa_.reserve(std::max<std::size_t>(1, oj_.size()));
+    oa_.assign(oj_.size(), 0.0);
+    pattern_seconds_ = seconds_since(t0);
     const auto n_local = static_cast<PetscInt>(nr);
     const auto n_global = static_cast<PetscInt>(rows.num_states);
-    MUSEL_PETSC(MatCreate(world(), &a_));
-    MUSEL_PETSC(MatSetSizes(a_, n_local, n_local, n_global, n_global));
-    MUSEL_PETSC(MatSetType(a_, MATMPIAIJ));
-    MUSEL_PETSC(MatMPIAIJSetPreallocation(a_, 0, d_nnz.data(), 0, o_nnz.data()));
-    MUSEL_PETSC(MatSetOption(a_, MAT_NEW_NONZERO_ALLOCATION_ERR, PETSC_TRUE));
+    // Assembles (the off-diagonal block's columns compacted, the product's scatter built);
+    // the values are set by solve().
+    MUSEL_PETSC(MatCreateMPIAIJWithSplitArrays(world(), n_local, n_local, n_global, n_global,
+                                               di_.data(), dj_.data(), da_.data(), oi_.data(),
+                                               oj_.data(), oa_.data(), &a_));
+    // solve() changes values only: no stash to exchange at its assemblies.
+    MUSEL_PETSC(MatSetOption(a_, MAT_NO_OFF_PROC_ENTRIES, PETSC_TRUE));
     MUSEL_PETSC(MatCreateVecs(a_, &x_, &b_));
     MUSEL_PETSC(VecDuplicate(x_, &stop_.work1));
     MUSEL_PETSC(VecDuplicate(x_, &stop_.work2));
@@ -257,7 +332,7 @@ class petsc_system {
     MUSEL_PETSC(KSPSetConvergenceTest(ksp_, converged_inf, &stop_, nullptr));
     MUSEL_PETSC(KSPSetFromOptions(ksp_));
     max_restarts_ = po.max_restarts;
-    build_seconds_ = seconds_since(t0);
+    build_seconds_ = g_.seconds() + seconds_since(t0);
   }
   ~petsc_system() {
     if (ksp_) KSPDestroy(&ksp_);
@@ -271,6 +346,8 @@ class petsc_system {
   petsc_system& operator=(const petsc_system&) = delete;
 
   double build_seconds() const { return build_seconds_; }
+  double ghost_seconds() const { return g_.seconds(); }
+  double pattern_seconds() const { return pattern_seconds_; }
 
   // ext = [local | the values of `local` (every rank's) at this rank's ghosts]. Collective.
   void with_ghosts(std::span<const double> local, std::vector<double>& ext) {
@@ -323,40 +400,53 @@ class petsc_system {
     const auto t0 = std::chrono::steady_clock::now();
     validate(v);
     const std::size_t nr = rows_.num_rows();
-    // τ and its rounding bound, as build_pi computes them; the rows of I − Π one at a time
-    // (the values are not kept: PETSc holds them).
+    // τ and its rounding bound, as build_pi computes them; the values of I − Π written into
+    // PETSc's two value arrays at the places the constructor found (as PETSc's own
+    // MatUpdateMPIAIJWithArray does), row by row in one pass over the transitions.
+    if (one_shot_ && assembled_)
+      throw std::logic_error(
+          "petsc_system: the entries' places were released after a one-shot solve");
     double tau = 0.0, tau_up = 0.0;
-    if (col_idx_.empty() && !rows_.transitions.empty() && assembled_)
-      throw std::logic_error("petsc_system: the pattern was released after a one-shot solve");
-    std::vector<PetscScalar> row;
+    Mat diagonal = nullptr, off = nullptr;
+    MUSEL_PETSC(MatMPIAIJGetSeqAIJ(a_, &diagonal, &off, nullptr));
+    PetscScalar *da = nullptr, *oa = nullptr;
+    MUSEL_PETSC(MatSeqAIJGetArrayWrite(diagonal, &da));
+    MUSEL_PETSC(MatSeqAIJGetArrayWrite(off, &oa));
     for (std::size_t i = 0; i < nr; ++i) {
+      PetscScalar* const d = da + di_[i];
+      const auto d_len = static_cast<std::uint32_t>(di_[i + 1] - di_[i]);
+      PetscScalar* const o = oa + oi_[i];
+      std::fill(d, d + d_len, 0.0);
+      std::fill(o, o + (oi_[i + 1] - oi_[i]), 0.0);
       double total = v.extra.empty() ? 0.0 : v.extra[i];
-      row.assign(row_ptr_[i + 1] - row_ptr_[i], 0.0);
-      row[0] = 1.0 - total;
+      d[diag_[i]] = 1.0 - total;
       for (auto k = rows_.offsets[i]; k < rows_.offsets[i + 1]; ++k) {
-        total += v.cost[k];
-        row[slot_[k]] -= v.cost[k];
+        const double c = v.cost[k];
+        total += c;
+        const std::uint32_t at = slot_[k];
+        (at < d_len ? d[at] : o[at - d_len]) -= c;
       }
       tau = std::max(tau, total);
-      const auto d =
+      const auto n_terms =
           static_cast<double>(rows_.offsets[i + 1] - rows_.offsets[i] + (v.extra.empty() ? 0 : 1));
-      tau_up = std::max(tau_up, total * (1.0 + d * eps));
-      const auto grow = static_cast<PetscInt>(rows_.first + i);
-      MUSEL_PETSC(MatSetValues(a_, 1, &grow, static_cast<PetscInt>(row.size()),
-                               col_idx_.data() + row_ptr_[i], row.data(), INSERT_VALUES));
+      tau_up = std::max(tau_up, total * (1.0 + n_terms * eps));
     }
+    MUSEL_PETSC(MatSeqAIJRestoreArrayWrite(diagonal, &da));
+    MUSEL_PETSC(MatSeqAIJRestoreArrayWrite(off, &oa));
     double reduced[2] = {tau, tau_up}, global[2] = {0.0, 0.0};
     MPI_Allreduce(reduced, global, 2, MPI_DOUBLE, MPI_MAX, world());
     tau = global[0];
     tau_up = global[1];
+    // The new values' assembly (no stash, no new entries): the matrix's state moves on, so
+    // that the Jacobi preconditioner takes the new diagonal.
     MUSEL_PETSC(MatAssemblyBegin(a_, MAT_FINAL_ASSEMBLY));
     MUSEL_PETSC(MatAssemblyEnd(a_, MAT_FINAL_ASSEMBLY));
     MUSEL_PETSC(KSPSetOperators(ksp_, a_, a_));
     assembled_ = true;
     if (one_shot_) {
-      // A single solve (petsc_measure): the pattern's copy is not needed again.
-      col_idx_ = {};
-      row_ptr_ = {};
+      // A single solve (petsc_measure): the entries' places are not needed again.
+      slot_ = {};
+      diag_ = {};
     }
 
     PetscScalar* p = nullptr;
@@ -416,6 +506,8 @@ class petsc_system {
     MUSEL_PETSC(VecRestoreArrayRead(x_, &xa));
     r.ksp = ksp_type();
     r.build_seconds = build_seconds_;
+    r.ghost_seconds = g_.seconds();
+    r.pattern_seconds = pattern_seconds_;
     r.report.seconds = seconds_since(t0);
     return r;
   }
@@ -467,9 +559,12 @@ class petsc_system {
  private:
   const row_block& rows_;
   ghosts g_;
-  std::vector<std::uint64_t> row_ptr_;
-  std::vector<PetscInt> col_idx_;
-  std::vector<std::uint32_t> slot_;  // per transition: its entry within the row (0: diagonal)
+  // The two CSR blocks PETSc's matrix is made of (it borrows them: they outlive a_).
+  std::vector<PetscInt> di_, dj_, oi_, oj_;
+  std::vector<PetscScalar> da_, oa_;
+  // Per transition: its entry's place in its row, the diagonal block's entries first, then
+  // the off-diagonal block's; per row: the diagonal's place.
+  std::vector<std::uint32_t> slot_, diag_;
   std::vector<double> ext_;
   Mat a_ = nullptr;
   Vec x_ = nullptr, b_ = nullptr;
@@ -477,6 +572,7 @@ class petsc_system {
   stop_test stop_;
   int max_restarts_ = 6;
   double build_seconds_ = 0.0;
+  double pattern_seconds_ = 0.0;
   bool assembled_ = false;
 
  public:

@@ -87,9 +87,13 @@ struct petsc_measure_result {
   /// costs and the maxima reduced over ranks; method is bicgstab (also under gmres, which
   /// musel's solver_method has no name for: see `ksp`).
   solve_report report;
-  std::string ksp;             ///< the KSP type PETSc used
-  int ranks = 1;               ///< MPI ranks of the solve
-  double build_seconds = 0.0;  ///< the matrix and scatter set-up, part of report.seconds
+  std::string ksp;  ///< the KSP type PETSc used
+  int ranks = 1;    ///< MPI ranks of the solve
+  /// The matrix and scatter set-up (the ghost list, the two CSR blocks, PETSc's assembly),
+  /// part of report.setup_seconds; the values of the solve are in report.setup_seconds too.
+  double build_seconds = 0.0;
+  double ghost_seconds = 0.0;    ///< part of build_seconds: the ghost list, the targets' indices
+  double pattern_seconds = 0.0;  ///< part of build_seconds: the two CSR blocks, before PETSc
 };
 
 /// μ = (I − Π)⁻¹χ on the ranks: every rank passes its own block (together they cover
