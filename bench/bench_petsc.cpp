@@ -123,14 +123,20 @@ int run(int argc, char** argv, int rank, int size) {
     const petsc_measure_result r = petsc_measure(rows, o);
     const double wall = max_over_ranks(since(t1));
     const double peak = max_over_ranks(peak_mb());
+    // The set-up's parts, the slowest rank's each: the ghost list, the two CSR blocks, PETSc's
+    // assembly (ghost compaction, scatter), the values of the solve.
+    const double ghosts = max_over_ranks(r.ghost_seconds);
+    const double pattern = max_over_ranks(r.pattern_seconds);
+    const double assembly = max_over_ranks(r.build_seconds - r.ghost_seconds - r.pattern_seconds);
+    const double values = max_over_ranks(r.report.setup_seconds - r.build_seconds);
     if (rank == 0)
       std::cout << fmt::format(
-          "engine=petsc ranks={} ksp={} states={} read_s={:.2f} build_s={:.3f} setup_s={:.3f} "
-          "solve_s={:.3f} wall_s={:.3f} iterations={} bound={:.3g} max_rank_peak_MB={:.0f} "
-          "load={:.2f}\n",
-          r.ranks, r.ksp, rows.num_states, read, r.build_seconds, r.report.setup_seconds,
-          r.report.seconds - r.report.setup_seconds, wall, r.report.iterations,
-          r.report.error_bound, peak, load_average());
+          "engine=petsc ranks={} ksp={} states={} read_s={:.2f} ghosts_s={:.3f} pattern_s={:.3f} "
+          "assembly_s={:.3f} values_s={:.3f} build_s={:.3f} setup_s={:.3f} solve_s={:.3f} "
+          "wall_s={:.3f} iterations={} bound={:.3g} max_rank_peak_MB={:.0f} load={:.2f}\n",
+          r.ranks, r.ksp, rows.num_states, read, ghosts, pattern, assembly, values, r.build_seconds,
+          r.report.setup_seconds, r.report.seconds - r.report.setup_seconds, wall,
+          r.report.iterations, r.report.error_bound, peak, load_average());
     return r.report.status == solve_status::converged ? 0 : 1;
   }
   const std::size_t n = argc > 2 ? std::stoul(argv[2]) : 1000000;

@@ -74,6 +74,13 @@ TEST(PetscMeasure, RandomChainsMatchTheSingleMachineSolver) {
   }
 }
 
+// 40 000 states: state ids of 16 bits, so that the ghost list's radix sort takes two passes
+// (the chains above need one).
+TEST(PetscMeasure, ALargerChainMatchesTheSingleMachineSolver) {
+  const automaton g = random_chain(40000, 10, 0.90, 0.99, 0.0, 4);
+  expect_same_measure(g, 1e-10, "chain of 40000 states");
+}
+
 TEST(PetscMeasure, RandomPlantsMatchTheSingleMachineSolver) {
   for (std::uint64_t seed = 1; seed <= 10; ++seed) {
     const automaton g = random_plant(40 + 7 * seed, 5, 2, 0.6, seed);

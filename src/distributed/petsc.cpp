@@ -7,7 +7,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <limits>
+#include <new>
 #include <stdexcept>
 #include <utility>
 #ifdef __GLIBC__
@@ -15,6 +18,7 @@
 #endif
 
 #include "musel/error.hpp"
+#include "util/memory.hpp"
 
 namespace musel::distributed {
 
@@ -34,6 +38,75 @@ const bool allocator_restored = [] {
   return true;
 }();
 #endif
+
+// Large arrays on 2 MiB pages where the kernel offers them (THP in "madvise" mode), as the
+// single-machine solver's (src/measure/measure.cpp): on this project's VM every fresh 4 KiB page
+// costs about 10 µs at its first touch (2.7 s per GiB, against 0.4–1.1 s per GiB on huge pages;
+// bench/README.md, "PETSc engine"), and the set-up writes every array it allocates once.
+// Elements are default-initialised (resize() leaves trivial ones unwritten: every user writes
+// before it reads).
+template <class T>
+struct huge_allocator {
+  using value_type = T;
+  huge_allocator() = default;
+  template <class U>
+  huge_allocator(const huge_allocator<U>&) noexcept {}
+  T* allocate(std::size_t n) {
+    if (n > std::numeric_limits<std::size_t>::max() / sizeof(T)) throw std::bad_alloc();
+    void* p = std::malloc(n * sizeof(T));
+    if (!p) throw std::bad_alloc();
+    detail::advise_huge_pages(p, n * sizeof(T));
+    return static_cast<T*>(p);
+  }
+  void deallocate(T* p, std::size_t) noexcept { std::free(p); }
+  template <class U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... A>
+  void construct(U* p, A&&... a) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+  }
+  template <class U>
+  bool operator==(const huge_allocator<U>&) const noexcept {
+    return true;
+  }
+};
+template <class T>
+using big_vector = std::vector<T, huge_allocator<T>>;
+
+// PETSc's own allocations (the vectors, the KSP's work vectors, the matrix's row arrays) the
+// same way, when musel starts PETSc (PetscMallocSet must come before PetscInitialize) and no
+// -malloc_* option asks for PETSc's debugging allocator. PETSc wants 16-byte alignment
+// (PETSC_MEMALIGN), which malloc gives.
+PetscErrorCode huge_malloc(size_t n, PetscBool clear, int, const char[], const char[], void** out) {
+  if (n == 0) {
+    *out = nullptr;
+    return 0;
+  }
+  void* p = clear ? std::calloc(1, n) : std::malloc(n);
+  if (!p) return PETSC_ERR_MEM;
+  detail::advise_huge_pages(p, n);
+  *out = p;
+  return 0;
+}
+PetscErrorCode huge_free(void* p, int, const char[], const char[]) {
+  std::free(p);
+  return 0;
+}
+PetscErrorCode huge_realloc(size_t n, int, const char[], const char[], void** io) {
+  if (n == 0) {
+    std::free(*io);
+    *io = nullptr;
+    return 0;
+  }
+  void* p = std::realloc(*io, n);
+  if (!p) return PETSC_ERR_MEM;
+  detail::advise_huge_pages(p, n);
+  *io = p;
+  return 0;
+}
+static_assert(PETSC_MEMALIGN <= alignof(std::max_align_t));
 
 constexpr double eps = std::numeric_limits<double>::epsilon();
 constexpr double u = eps / 2;
@@ -108,14 +181,14 @@ class ghosts {
       else
         ++far;
     }
-    std::vector<std::uint64_t> pairs(far), spare(far);
+    big_vector<std::uint64_t> pairs(far), spare(far);
     for (std::size_t k = 0, at = 0; k < m; ++k) {
       const std::uint64_t t = rows.transitions[k].target;
       if (t < first || t >= last) pairs[at++] = t << 32 | k;
     }
     std::size_t bits = 1;
     while (bits < 32 && (std::uint64_t{1} << bits) < rows.num_states) ++bits;
-    const std::size_t passes = (bits + 10) / 11, digit = (bits + passes - 1) / passes;
+    const std::size_t passes = (bits + 11) / 12, digit = (bits + passes - 1) / passes;
     const std::uint64_t mask = (std::uint64_t{1} << digit) - 1;
     std::vector<std::size_t> count(std::size_t{1} << digit);
     for (std::size_t p = 0; p < passes; ++p) {
@@ -183,8 +256,8 @@ class ghosts {
 
  private:
   std::size_t nr_;
-  std::vector<PetscInt> global_;
-  std::vector<std::uint32_t> col_;
+  big_vector<PetscInt> global_;
+  big_vector<std::uint32_t> col_;
   IS is_ = nullptr;
   Vec local_ = nullptr;
   VecScatter scatter_ = nullptr;
@@ -272,24 +345,36 @@ class petsc_system {
     slot_.resize(col.size());
     diag_.resize(nr);
     constexpr std::uint32_t no_transition = std::numeric_limits<std::uint32_t>::max();
-    std::vector<std::pair<std::uint32_t, std::uint32_t>> row;  // (column, transition)
+    // A row's entries as keys (column << 32 | transition), the diagonal's transition field
+    // no_transition: distinct keys, whose order is the columns' (ties: any order).
+    std::vector<std::uint64_t> row, sorted;
     row.reserve(64);
+    sorted.reserve(64);
     for (std::size_t i = 0; i < nr; ++i) {
       row.clear();
-      row.emplace_back(static_cast<std::uint32_t>(i), no_transition);
+      row.push_back(std::uint64_t{i} << 32 | no_transition);
       for (auto k = rows.offsets[i]; k < rows.offsets[i + 1]; ++k)
-        row.emplace_back(col[k], static_cast<std::uint32_t>(k));
-      if (row.size() <= 32) {
-        for (std::size_t a = 1; a < row.size(); ++a)
-          for (std::size_t b = a; b > 0 && row[b - 1].first > row[b].first; --b)
-            std::swap(row[b - 1], row[b]);
+        row.push_back(std::uint64_t{col[k]} << 32 | k);
+      const std::size_t d = row.size();
+      if (d <= 32) {
+        // Rank sort: a key's place is the count of smaller keys. Branch-free, where an
+        // insertion sort of random columns mispredicts nearly every comparison.
+        sorted.resize(d);
+        for (std::size_t a = 0; a < d; ++a) {
+          std::size_t place = 0;
+          for (std::size_t b = 0; b < d; ++b) place += row[b] < row[a];
+          sorted[place] = row[a];
+        }
+        row.swap(sorted);
       } else {
         std::sort(row.begin(), row.end());
       }
       // Sorted by extended index: this rank's columns first (ascending), then the ghosts
       // (ascending in global id, as the ghost list is).
       std::uint32_t at = 0, previous = no_transition;
-      for (const auto& [c, k] : row) {
+      for (const std::uint64_t key : row) {
+        const auto c = static_cast<std::uint32_t>(key >> 32);
+        const auto k = static_cast<std::uint32_t>(key);
         if (c != previous) {
           if (previous != no_transition) ++at;
           previous = c;
@@ -560,11 +645,11 @@ class petsc_system {
   const row_block& rows_;
   ghosts g_;
   // The two CSR blocks PETSc's matrix is made of (it borrows them: they outlive a_).
-  std::vector<PetscInt> di_, dj_, oi_, oj_;
-  std::vector<PetscScalar> da_, oa_;
+  big_vector<PetscInt> di_, dj_, oi_, oj_;
+  big_vector<PetscScalar> da_, oa_;
   // Per transition: its entry's place in its row, the diagonal block's entries first, then
   // the off-diagonal block's; per row: the diagonal's place.
-  std::vector<std::uint32_t> slot_, diag_;
+  big_vector<std::uint32_t> slot_, diag_;
   std::vector<double> ext_;
   Mat a_ = nullptr;
   Vec x_ = nullptr, b_ = nullptr;
@@ -614,6 +699,9 @@ petsc_session::petsc_session() {
   PetscBool up = PETSC_FALSE;
   PetscInitialized(&up);
   if (!up) {
+    const char* options = std::getenv("PETSC_OPTIONS");
+    if (!options || !std::strstr(options, "-malloc"))
+      PetscMallocSet(huge_malloc, huge_free, huge_realloc);
     if (PetscInitializeNoArguments() != 0) throw std::runtime_error("PETSc failed to start");
     owner_ = true;
   }
