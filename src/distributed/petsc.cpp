@@ -309,7 +309,11 @@ PetscErrorCode converged_inf(KSP ksp, PetscInt it, PetscReal rnorm, KSPConverged
 
 class petsc_system {
  public:
-  petsc_system(const row_block& rows, const petsc_options& po) : rows_(rows), g_(rows) {
+  // With `once`, the system is built for that one solve: its values go into the blocks in
+  // the same pass as the pattern, and no entry's place is kept (solve() must then be called
+  // once, with the same values). Without it, solve() writes the values of each call.
+  petsc_system(const row_block& rows, const petsc_options& po, const system_values* once = nullptr)
+      : rows_(rows), g_(rows) {
     const auto t0 = std::chrono::steady_clock::now();
     const std::size_t nr = rows.num_rows();
     std::size_t total = nr;
@@ -325,7 +329,8 @@ class petsc_system {
     // distinct columns are sorted, the parallel transitions of a row merged and the diagonal
     // always present; every transition remembers its entry's place in its row (the diagonal
     // block's entries first), so that solve() writes the values of any policy straight into the
-    // two value arrays.
+    // two value arrays (or, for a single solve, writes them in the same pass).
+    if (once) validate(*once);
     const auto col = g_.col();
     const auto global = g_.global();
     std::size_t near = 0;
@@ -342,8 +347,14 @@ class petsc_system {
     di_[0] = oi_[0] = 0;
     dj_.reserve(std::max<std::size_t>(1, nr + near));
     oj_.reserve(std::max<std::size_t>(1, far));
-    slot_.resize(col.size());
-    diag_.resize(nr);
+    da_.reserve(dj_.capacity());
+    oa_.reserve(oj_.capacity());
+    places_ = !once;
+    if (!once) {
+      slot_.resize(col.size());
+      diag_.resize(nr);
+    }
+    double tau = 0.0, tau_up = 0.0;
     constexpr std::uint32_t no_transition = std::numeric_limits<std::uint32_t>::max();
     // A row's entries as keys (column << 32 | transition), the diagonal's transition field
     // no_transition: distinct keys, whose order is the columns' (ties: any order).
@@ -378,25 +389,43 @@ class petsc_system {
         if (c != previous) {
           if (previous != no_transition) ++at;
           previous = c;
-          if (c < nr)
+          // An entry starts at 1 − (the disabled mass) on the diagonal, 0 elsewhere, and every
+          // transition into its column subtracts its cost, in transition order: as solve().
+          const double start =
+              c != i ? 0.0 : 1.0 - (!once || once->extra.empty() ? 0.0 : once->extra[i]);
+          if (c < nr) {
             dj_.push_back(static_cast<PetscInt>(c));
-          else
+            da_.push_back(start);
+          } else {
             oj_.push_back(global[c - nr]);
+            oa_.push_back(start);
+          }
         }
-        (k == no_transition ? diag_[i] : slot_[k]) = at;
+        if (!once)
+          (k == no_transition ? diag_[i] : slot_[k]) = at;
+        else if (k != no_transition)
+          (c < nr ? da_.back() : oa_.back()) -= once->cost[k];
       }
       di_[i + 1] = static_cast<PetscInt>(dj_.size());
       oi_[i + 1] = static_cast<PetscInt>(oj_.size());
+      if (once) {
+        double total = once->extra.empty() ? 0.0 : once->extra[i];
+        for (auto k = rows.offsets[i]; k < rows.offsets[i + 1]; ++k) total += once->cost[k];
+        tau = std::max(tau, total);
+        const auto n_terms = static_cast<double>(rows.offsets[i + 1] - rows.offsets[i] +
+                                                 (once->extra.empty() ? 0 : 1));
+        tau_up = std::max(tau_up, total * (1.0 + n_terms * eps));
+      }
     }
-    da_.reserve(std::max<std::size_t>(1, dj_.size()));
-    da_.assign(dj_.size(), 0.0);
-    oa_.reserve(std::max<std::size_t>(1, oj_.size()));
-    oa_.assign(oj_.size(), 0.0);
+    if (once) {
+      written_ = true;
+      tau_ = tau;
+      tau_up_ = tau_up;
+    }
     pattern_seconds_ = seconds_since(t0);
     const auto n_local = static_cast<PetscInt>(nr);
     const auto n_global = static_cast<PetscInt>(rows.num_states);
-    // Assembles (the off-diagonal block's columns compacted, the product's scatter built);
-    // the values are set by solve().
+    // Assembles (the off-diagonal block's columns compacted, the product's scatter built).
     MUSEL_PETSC(MatCreateMPIAIJWithSplitArrays(world(), n_local, n_local, n_global, n_global,
                                                di_.data(), dj_.data(), da_.data(), oi_.data(),
                                                oj_.data(), oa_.data(), &a_));
@@ -479,19 +508,12 @@ class petsc_system {
     throw model_error(broadcast_message(why, root));
   }
 
-  // Solves and certifies; x starts from `warm` (this rank's rows) or χ. Collective.
-  petsc_measure_result solve(const system_values& v, std::span<const double> warm,
-                             const measure_options& o) {
-    const auto t0 = std::chrono::steady_clock::now();
+  // The values of v into the two blocks at the entries' places, τ and its bound over this
+  // rank's rows.
+  void write_values(const system_values& v, double& tau, double& tau_up) {
     validate(v);
+    tau = tau_up = 0.0;
     const std::size_t nr = rows_.num_rows();
-    // τ and its rounding bound, as build_pi computes them; the values of I − Π written into
-    // PETSc's two value arrays at the places the constructor found (as PETSc's own
-    // MatUpdateMPIAIJWithArray does), row by row in one pass over the transitions.
-    if (one_shot_ && assembled_)
-      throw std::logic_error(
-          "petsc_system: the entries' places were released after a one-shot solve");
-    double tau = 0.0, tau_up = 0.0;
     Mat diagonal = nullptr, off = nullptr;
     MUSEL_PETSC(MatMPIAIJGetSeqAIJ(a_, &diagonal, &off, nullptr));
     PetscScalar *da = nullptr, *oa = nullptr;
@@ -518,21 +540,35 @@ class petsc_system {
     }
     MUSEL_PETSC(MatSeqAIJRestoreArrayWrite(diagonal, &da));
     MUSEL_PETSC(MatSeqAIJRestoreArrayWrite(off, &oa));
+  }
+
+  // Solves and certifies; x starts from `warm` (this rank's rows) or χ. Collective.
+  petsc_measure_result solve(const system_values& v, std::span<const double> warm,
+                             const measure_options& o) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::size_t nr = rows_.num_rows();
+    // τ and its rounding bound, as build_pi computes them; the values of I − Π written into
+    // PETSc's two value arrays at the places the constructor found (as PETSc's own
+    // MatUpdateMPIAIJWithArray does), row by row in one pass over the transitions; or, for
+    // the solve a system was built for, both found by the constructor already.
+    if (!written_ && !places_)
+      throw std::logic_error("petsc_system: a system built for one solve was solved again");
+    double tau = tau_, tau_up = tau_up_;
+    if (!written_) write_values(v, tau, tau_up);
     double reduced[2] = {tau, tau_up}, global[2] = {0.0, 0.0};
     MPI_Allreduce(reduced, global, 2, MPI_DOUBLE, MPI_MAX, world());
     tau = global[0];
     tau_up = global[1];
-    // The new values' assembly (no stash, no new entries): the matrix's state moves on, so
-    // that the Jacobi preconditioner takes the new diagonal.
-    MUSEL_PETSC(MatAssemblyBegin(a_, MAT_FINAL_ASSEMBLY));
-    MUSEL_PETSC(MatAssemblyEnd(a_, MAT_FINAL_ASSEMBLY));
+    if (!written_) {
+      // The new values' assembly (no stash, no new entries): the matrix's state moves on, so
+      // that the Jacobi preconditioner takes the new diagonal. (Values written by the
+      // constructor were assembled with the pattern.)
+      MUSEL_PETSC(MatAssemblyBegin(a_, MAT_FINAL_ASSEMBLY));
+      MUSEL_PETSC(MatAssemblyEnd(a_, MAT_FINAL_ASSEMBLY));
+    }
+    written_ = false;
     MUSEL_PETSC(KSPSetOperators(ksp_, a_, a_));
     assembled_ = true;
-    if (one_shot_) {
-      // A single solve (petsc_measure): the entries' places are not needed again.
-      slot_ = {};
-      diag_ = {};
-    }
 
     PetscScalar* p = nullptr;
     MUSEL_PETSC(VecGetArray(b_, &p));
@@ -659,9 +695,9 @@ class petsc_system {
   double build_seconds_ = 0.0;
   double pattern_seconds_ = 0.0;
   bool assembled_ = false;
-
- public:
-  bool one_shot_ = false;  // free the pattern after the first assembly
+  bool written_ = false;  // the constructor wrote the values of the first solve
+  bool places_ = false;   // the entries' places are kept: solve() takes any values
+  double tau_ = 0.0, tau_up_ = 0.0;
 };
 
 // The rows as a small automaton of their own: states [0, rows) are the block's rows, states
@@ -751,9 +787,9 @@ petsc_measure_result petsc_measure(const row_block& rows, const measure_options&
                                    const petsc_options& petsc) {
   const auto t0 = std::chrono::steady_clock::now();
   require_costs(rows);
-  petsc_system sys(rows, petsc);
-  sys.one_shot_ = true;
-  petsc_measure_result r = sys.solve({rows.costs, {}, rows.chi}, options.warm_start, options);
+  const system_values values{rows.costs, {}, rows.chi};
+  petsc_system sys(rows, petsc, &values);
+  petsc_measure_result r = sys.solve(values, options.warm_start, options);
   r.report.setup_seconds += sys.build_seconds();
   r.report.seconds = seconds_since(t0);
   return r;

@@ -25,7 +25,10 @@ namespace musel::distributed {
 /// PETSc (and MPI, when nobody has started it) for the lifetime of the object: the first
 /// session of the process initialises, its destructor finalises. Options come from the
 /// environment variable PETSC_OPTIONS (for example "-ksp_type gmres -ksp_monitor"), since the
-/// command line belongs to musel. Throws std::runtime_error when PETSc fails to start.
+/// command line belongs to musel. The session that initialises PETSc gives it an allocator
+/// that asks for transparent huge pages on large blocks (PetscMallocSet), unless
+/// PETSC_OPTIONS names a -malloc option (PETSc's debugging allocator then). Throws
+/// std::runtime_error when PETSc fails to start.
 class petsc_session {
  public:
   petsc_session();
@@ -97,8 +100,9 @@ struct petsc_measure_result {
 };
 
 /// μ = (I − Π)⁻¹χ on the ranks: every rank passes its own block (together they cover
-/// [0, num_states) in rank order) and gets μ of its rows. The matrix I − Π is a MATMPIAIJ
-/// preallocated from the rows' lengths; options.tolerance is the certified error target
+/// [0, num_states) in rank order) and gets μ of its rows. The matrix I − Π is a MATMPIAIJ made
+/// from the rank's two CSR blocks, built in one pass over the rows and handed to PETSc without
+/// a copy (MatCreateMPIAIJWithSplitArrays); options.tolerance is the certified error target
 /// (method, direct_limit and on_iteration are not used). Collective; throws model_error for
 /// missing or invalid costs (on every rank, naming the state) and std::runtime_error when
 /// PETSc fails.
