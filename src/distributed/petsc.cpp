@@ -7,13 +7,18 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <limits>
+#include <new>
 #include <stdexcept>
+#include <utility>
 #ifdef __GLIBC__
 #include <malloc.h>
 #endif
 
 #include "musel/error.hpp"
+#include "util/memory.hpp"
 
 namespace musel::distributed {
 
@@ -33,6 +38,75 @@ const bool allocator_restored = [] {
   return true;
 }();
 #endif
+
+// Large arrays on 2 MiB pages where the kernel offers them (THP in "madvise" mode), as the
+// single-machine solver's (src/measure/measure.cpp): on this project's VM every fresh 4 KiB page
+// costs about 10 µs at its first touch (2.7 s per GiB, against 0.4–1.1 s per GiB on huge pages;
+// bench/README.md, "PETSc engine"), and the set-up writes every array it allocates once.
+// Elements are default-initialised (resize() leaves trivial ones unwritten: every user writes
+// before it reads).
+template <class T>
+struct huge_allocator {
+  using value_type = T;
+  huge_allocator() = default;
+  template <class U>
+  huge_allocator(const huge_allocator<U>&) noexcept {}
+  T* allocate(std::size_t n) {
+    if (n > std::numeric_limits<std::size_t>::max() / sizeof(T)) throw std::bad_alloc();
+    void* p = std::malloc(n * sizeof(T));
+    if (!p) throw std::bad_alloc();
+    detail::advise_huge_pages(p, n * sizeof(T));
+    return static_cast<T*>(p);
+  }
+  void deallocate(T* p, std::size_t) noexcept { std::free(p); }
+  template <class U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... A>
+  void construct(U* p, A&&... a) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+  }
+  template <class U>
+  bool operator==(const huge_allocator<U>&) const noexcept {
+    return true;
+  }
+};
+template <class T>
+using big_vector = std::vector<T, huge_allocator<T>>;
+
+// PETSc's own allocations (the vectors, the KSP's work vectors, the matrix's row arrays) the
+// same way, when musel starts PETSc (PetscMallocSet must come before PetscInitialize) and no
+// -malloc_* option asks for PETSc's debugging allocator. PETSc wants 16-byte alignment
+// (PETSC_MEMALIGN), which malloc gives.
+PetscErrorCode huge_malloc(size_t n, PetscBool clear, int, const char[], const char[], void** out) {
+  if (n == 0) {
+    *out = nullptr;
+    return 0;
+  }
+  void* p = clear ? std::calloc(1, n) : std::malloc(n);
+  if (!p) return PETSC_ERR_MEM;
+  detail::advise_huge_pages(p, n);
+  *out = p;
+  return 0;
+}
+PetscErrorCode huge_free(void* p, int, const char[], const char[]) {
+  std::free(p);
+  return 0;
+}
+PetscErrorCode huge_realloc(size_t n, int, const char[], const char[], void** io) {
+  if (n == 0) {
+    std::free(*io);
+    *io = nullptr;
+    return 0;
+  }
+  void* p = std::realloc(*io, n);
+  if (!p) return PETSC_ERR_MEM;
+  detail::advise_huge_pages(p, n);
+  *io = p;
+  return 0;
+}
+static_assert(PETSC_MEMALIGN <= alignof(std::max_align_t));
 
 constexpr double eps = std::numeric_limits<double>::epsilon();
 constexpr double u = eps / 2;
@@ -84,27 +158,61 @@ std::string broadcast_message(const std::string& mine, int root) {
 
 // The rows' targets as indices into an extended vector [this rank's rows | ghosts], the
 // ghosts being the distinct targets owned by other ranks, ascending; and the scatter that
-// fills the ghost part from a distributed vector.
+// fills the ghost part from a distributed vector. The far transitions are sorted by target as
+// (target, transition) pairs with an LSD radix sort over the bits a state id needs, so that
+// the ghost list and every far transition's index come out of one linear pass over the sorted
+// pairs (no binary search per transition, no hash table, memory linear in the far transitions
+// and independent of the plant's size).
 class ghosts {
  public:
   explicit ghosts(const row_block& rows) : nr_(rows.num_rows()) {
-    const auto first = rows.first, last = rows.last;
-    std::vector<PetscInt> far;
-    for (const auto& t : rows.transitions)
-      if (t.target < first || t.target >= last) far.push_back(static_cast<PetscInt>(t.target));
-    std::sort(far.begin(), far.end());
-    far.erase(std::unique(far.begin(), far.end()), far.end());
-    global_ = std::move(far);
-    col_.resize(rows.transitions.size());
-    for (std::size_t k = 0; k < rows.transitions.size(); ++k) {
-      const state_id t = rows.transitions[k].target;
-      if (t >= first && t < last) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::uint64_t first = rows.first, last = rows.last;
+    const std::size_t m = rows.transitions.size();
+    if (m > std::numeric_limits<std::uint32_t>::max())
+      throw model_error(
+          fmt::format("a rank's rows hold {} transitions, more than 2^32: run on more ranks", m));
+    col_.resize(m);
+    std::size_t far = 0;
+    for (std::size_t k = 0; k < m; ++k) {
+      const std::uint64_t t = rows.transitions[k].target;
+      if (t >= first && t < last)
         col_[k] = static_cast<std::uint32_t>(t - first);
-      } else {
-        const auto at = std::lower_bound(global_.begin(), global_.end(), static_cast<PetscInt>(t));
-        col_[k] = static_cast<std::uint32_t>(nr_ + static_cast<std::size_t>(at - global_.begin()));
-      }
+      else
+        ++far;
     }
+    big_vector<std::uint64_t> pairs(far), spare(far);
+    for (std::size_t k = 0, at = 0; k < m; ++k) {
+      const std::uint64_t t = rows.transitions[k].target;
+      if (t < first || t >= last) pairs[at++] = t << 32 | k;
+    }
+    std::size_t bits = 1;
+    while (bits < 32 && (std::uint64_t{1} << bits) < rows.num_states) ++bits;
+    const std::size_t passes = (bits + 11) / 12, digit = (bits + passes - 1) / passes;
+    const std::uint64_t mask = (std::uint64_t{1} << digit) - 1;
+    std::vector<std::size_t> count(std::size_t{1} << digit);
+    for (std::size_t p = 0; p < passes; ++p) {
+      const std::size_t shift = 32 + p * digit;
+      std::fill(count.begin(), count.end(), 0);
+      for (const std::uint64_t x : pairs) ++count[(x >> shift) & mask];
+      std::size_t sum = 0;
+      for (auto& c : count) sum += std::exchange(c, sum);
+      for (const std::uint64_t x : pairs) spare[count[(x >> shift) & mask]++] = x;
+      pairs.swap(spare);
+    }
+    spare = {};
+    std::size_t distinct = 0;
+    for (std::size_t j = 0; j < far; ++j)
+      distinct += j == 0 || (pairs[j] >> 32) != (pairs[j - 1] >> 32);
+    if (nr_ + distinct > std::numeric_limits<std::uint32_t>::max())
+      throw model_error("a rank's rows and ghosts exceed 2^32: run on more ranks");
+    global_.reserve(distinct);
+    for (const std::uint64_t x : pairs) {
+      const auto t = static_cast<PetscInt>(x >> 32);
+      if (global_.empty() || global_.back() != t) global_.push_back(t);
+      col_[x & 0xffffffffu] = static_cast<std::uint32_t>(nr_ + global_.size() - 1);
+    }
+    seconds_ = seconds_since(t0);
   }
   ~ghosts() {
     if (scatter_) VecScatterDestroy(&scatter_);
@@ -138,6 +246,7 @@ class ghosts {
 
   std::size_t rows() const { return nr_; }
   std::size_t count() const { return global_.size(); }
+  double seconds() const { return seconds_; }
   std::span<const PetscInt> global() const { return global_; }
   std::span<const std::uint32_t> col() const { return col_; }
   // The global id of an extended index.
@@ -147,11 +256,12 @@ class ghosts {
 
  private:
   std::size_t nr_;
-  std::vector<PetscInt> global_;
-  std::vector<std::uint32_t> col_;
+  big_vector<PetscInt> global_;
+  big_vector<std::uint32_t> col_;
   IS is_ = nullptr;
   Vec local_ = nullptr;
   VecScatter scatter_ = nullptr;
+  double seconds_ = 0.0;
 };
 
 // One linear system (I − Π)x = χ on the rows' pattern: Π's entry per transition is
@@ -199,7 +309,11 @@ PetscErrorCode converged_inf(KSP ksp, PetscInt it, PetscReal rnorm, KSPConverged
 
 class petsc_system {
  public:
-  petsc_system(const row_block& rows, const petsc_options& po) : rows_(rows), g_(rows) {
+  // With `once`, the system is built for that one solve: its values go into the blocks in
+  // the same pass as the pattern, and no entry's place is kept (solve() must then be called
+  // once, with the same values). Without it, solve() writes the values of each call.
+  petsc_system(const row_block& rows, const petsc_options& po, const system_values* once = nullptr)
+      : rows_(rows), g_(rows) {
     const auto t0 = std::chrono::steady_clock::now();
     const std::size_t nr = rows.num_rows();
     std::size_t total = nr;
@@ -207,41 +321,116 @@ class petsc_system {
     if (total != rows.num_states)
       throw model_error(fmt::format("the ranks' row blocks cover {} rows of a {}-state plant",
                                     total, rows.num_states));
-    // Each row's distinct columns, the diagonal first: the pattern and the preallocation.
-    row_ptr_.assign(nr + 1, 0);
-    std::vector<PetscInt> d_nnz(nr, 0), o_nnz(nr, 0);
-    std::vector<PetscInt> cols;
-    slot_.resize(rows.transitions.size());
+    // The rank's rows of I − Π as PETSc's two CSR blocks, built here in one pass over the
+    // transitions and handed over as they are (MatCreateMPIAIJWithSplitArrays: no copy, no
+    // MatSetValues): the diagonal block (columns of this rank's rows, numbered from `first`)
+    // and the off-diagonal block (the other columns, given as global ids; PETSc renumbers them
+    // in place to its ghost list, which is this rank's ghost list, ascending). Each row's
+    // distinct columns are sorted, the parallel transitions of a row merged and the diagonal
+    // always present; every transition remembers its entry's place in its row (the diagonal
+    // block's entries first), so that solve() writes the values of any policy straight into the
+    // two value arrays (or, for a single solve, writes them in the same pass).
+    if (once) validate(*once);
     const auto col = g_.col();
-    for (std::size_t i = 0; i < nr; ++i) {
-      const PetscInt diag = static_cast<PetscInt>(rows.first + i);
-      cols.assign(1, diag);
-      for (auto k = rows.offsets[i]; k < rows.offsets[i + 1]; ++k)
-        cols.push_back(g_.global_of(col[k], rows.first));
-      std::sort(cols.begin() + 1, cols.end());
-      cols.erase(std::unique(cols.begin() + 1, cols.end()), cols.end());
-      cols.erase(std::remove(cols.begin() + 1, cols.end(), diag), cols.end());
-      for (auto k = rows.offsets[i]; k < rows.offsets[i + 1]; ++k) {
-        const PetscInt c = g_.global_of(col[k], rows.first);
-        slot_[k] = static_cast<std::uint32_t>(
-            c == diag ? 0 : std::lower_bound(cols.begin() + 1, cols.end(), c) - cols.begin());
-      }
-      for (PetscInt c : cols) {
-        if (c >= static_cast<PetscInt>(rows.first) && c < static_cast<PetscInt>(rows.last))
-          ++d_nnz[i];
-        else
-          ++o_nnz[i];
-      }
-      row_ptr_[i + 1] = row_ptr_[i] + cols.size();
-      col_idx_.insert(col_idx_.end(), cols.begin(), cols.end());
+    const auto global = g_.global();
+    std::size_t near = 0;
+    for (const std::uint32_t c : col) near += c < nr;
+    const std::size_t far = col.size() - near;
+    constexpr auto index_max = static_cast<std::size_t>(std::numeric_limits<PetscInt>::max());
+    if (nr + near > index_max || far > index_max)
+      throw model_error(fmt::format(
+          "a rank's rows hold {} matrix entries, more than PETSc's {}-bit indices address: run "
+          "on more ranks",
+          nr + near + far, 8 * sizeof(PetscInt)));
+    di_.resize(nr + 1);
+    oi_.resize(nr + 1);
+    di_[0] = oi_[0] = 0;
+    dj_.reserve(std::max<std::size_t>(1, nr + near));
+    oj_.reserve(std::max<std::size_t>(1, far));
+    da_.reserve(dj_.capacity());
+    oa_.reserve(oj_.capacity());
+    places_ = !once;
+    if (!once) {
+      slot_.resize(col.size());
+      diag_.resize(nr);
     }
+    double tau = 0.0, tau_up = 0.0;
+    constexpr std::uint32_t no_transition = std::numeric_limits<std::uint32_t>::max();
+    // A row's entries as keys (column << 32 | transition), the diagonal's transition field
+    // no_transition: distinct keys, whose order is the columns' (ties: any order).
+    std::vector<std::uint64_t> row, sorted;
+    row.reserve(64);
+    sorted.reserve(64);
+    for (std::size_t i = 0; i < nr; ++i) {
+      row.clear();
+      row.push_back(std::uint64_t{i} << 32 | no_transition);
+      for (auto k = rows.offsets[i]; k < rows.offsets[i + 1]; ++k)
+        row.push_back(std::uint64_t{col[k]} << 32 | k);
+      const std::size_t d = row.size();
+      if (d <= 32) {
+        // Rank sort: a key's place is the count of smaller keys. Branch-free, where an
+        // insertion sort of random columns mispredicts nearly every comparison.
+        sorted.resize(d);
+        for (std::size_t a = 0; a < d; ++a) {
+          std::size_t place = 0;
+          for (std::size_t b = 0; b < d; ++b) place += row[b] < row[a];
+          sorted[place] = row[a];
+        }
+        row.swap(sorted);
+      } else {
+        std::sort(row.begin(), row.end());
+      }
+      // Sorted by extended index: this rank's columns first (ascending), then the ghosts
+      // (ascending in global id, as the ghost list is).
+      std::uint32_t at = 0, previous = no_transition;
+      for (const std::uint64_t key : row) {
+        const auto c = static_cast<std::uint32_t>(key >> 32);
+        const auto k = static_cast<std::uint32_t>(key);
+        if (c != previous) {
+          if (previous != no_transition) ++at;
+          previous = c;
+          // An entry starts at 1 − (the disabled mass) on the diagonal, 0 elsewhere, and every
+          // transition into its column subtracts its cost, in transition order: as solve().
+          const double start =
+              c != i ? 0.0 : 1.0 - (!once || once->extra.empty() ? 0.0 : once->extra[i]);
+          if (c < nr) {
+            dj_.push_back(static_cast<PetscInt>(c));
+            da_.push_back(start);
+          } else {
+            oj_.push_back(global[c - nr]);
+            oa_.push_back(start);
+          }
+        }
+        if (!once)
+          (k == no_transition ? diag_[i] : slot_[k]) = at;
+        else if (k != no_transition)
+          (c < nr ? da_.back() : oa_.back()) -= once->cost[k];
+      }
+      di_[i + 1] = static_cast<PetscInt>(dj_.size());
+      oi_[i + 1] = static_cast<PetscInt>(oj_.size());
+      if (once) {
+        double total = once->extra.empty() ? 0.0 : once->extra[i];
+        for (auto k = rows.offsets[i]; k < rows.offsets[i + 1]; ++k) total += once->cost[k];
+        tau = std::max(tau, total);
+        const auto n_terms = static_cast<double>(rows.offsets[i + 1] - rows.offsets[i] +
+                                                 (once->extra.empty() ? 0 : 1));
+        tau_up = std::max(tau_up, total * (1.0 + n_terms * eps));
+      }
+    }
+    if (once) {
+      written_ = true;
+      tau_ = tau;
+      tau_up_ = tau_up;
+    }
+    pattern_seconds_ = seconds_since(t0);
     const auto n_local = static_cast<PetscInt>(nr);
     const auto n_global = static_cast<PetscInt>(rows.num_states);
-    MUSEL_PETSC(MatCreate(world(), &a_));
-    MUSEL_PETSC(MatSetSizes(a_, n_local, n_local, n_global, n_global));
-    MUSEL_PETSC(MatSetType(a_, MATMPIAIJ));
-    MUSEL_PETSC(MatMPIAIJSetPreallocation(a_, 0, d_nnz.data(), 0, o_nnz.data()));
-    MUSEL_PETSC(MatSetOption(a_, MAT_NEW_NONZERO_ALLOCATION_ERR, PETSC_TRUE));
+    // Assembles (the off-diagonal block's columns compacted, the product's scatter built).
+    MUSEL_PETSC(MatCreateMPIAIJWithSplitArrays(world(), n_local, n_local, n_global, n_global,
+                                               di_.data(), dj_.data(), da_.data(), oi_.data(),
+                                               oj_.data(), oa_.data(), &a_));
+    // solve() changes values only: no stash to exchange at its assemblies.
+    MUSEL_PETSC(MatSetOption(a_, MAT_NO_OFF_PROC_ENTRIES, PETSC_TRUE));
     MUSEL_PETSC(MatCreateVecs(a_, &x_, &b_));
     MUSEL_PETSC(VecDuplicate(x_, &stop_.work1));
     MUSEL_PETSC(VecDuplicate(x_, &stop_.work2));
@@ -257,7 +446,7 @@ class petsc_system {
     MUSEL_PETSC(KSPSetConvergenceTest(ksp_, converged_inf, &stop_, nullptr));
     MUSEL_PETSC(KSPSetFromOptions(ksp_));
     max_restarts_ = po.max_restarts;
-    build_seconds_ = seconds_since(t0);
+    build_seconds_ = g_.seconds() + seconds_since(t0);
   }
   ~petsc_system() {
     if (ksp_) KSPDestroy(&ksp_);
@@ -271,6 +460,8 @@ class petsc_system {
   petsc_system& operator=(const petsc_system&) = delete;
 
   double build_seconds() const { return build_seconds_; }
+  double ghost_seconds() const { return g_.seconds(); }
+  double pattern_seconds() const { return pattern_seconds_; }
 
   // ext = [local | the values of `local` (every rank's) at this rank's ghosts]. Collective.
   void with_ghosts(std::span<const double> local, std::vector<double>& ext) {
@@ -317,47 +508,67 @@ class petsc_system {
     throw model_error(broadcast_message(why, root));
   }
 
+  // The values of v into the two blocks at the entries' places, τ and its bound over this
+  // rank's rows.
+  void write_values(const system_values& v, double& tau, double& tau_up) {
+    validate(v);
+    tau = tau_up = 0.0;
+    const std::size_t nr = rows_.num_rows();
+    Mat diagonal = nullptr, off = nullptr;
+    MUSEL_PETSC(MatMPIAIJGetSeqAIJ(a_, &diagonal, &off, nullptr));
+    PetscScalar *da = nullptr, *oa = nullptr;
+    MUSEL_PETSC(MatSeqAIJGetArrayWrite(diagonal, &da));
+    MUSEL_PETSC(MatSeqAIJGetArrayWrite(off, &oa));
+    for (std::size_t i = 0; i < nr; ++i) {
+      PetscScalar* const d = da + di_[i];
+      const auto d_len = static_cast<std::uint32_t>(di_[i + 1] - di_[i]);
+      PetscScalar* const o = oa + oi_[i];
+      std::fill(d, d + d_len, 0.0);
+      std::fill(o, o + (oi_[i + 1] - oi_[i]), 0.0);
+      double total = v.extra.empty() ? 0.0 : v.extra[i];
+      d[diag_[i]] = 1.0 - total;
+      for (auto k = rows_.offsets[i]; k < rows_.offsets[i + 1]; ++k) {
+        const double c = v.cost[k];
+        total += c;
+        const std::uint32_t at = slot_[k];
+        (at < d_len ? d[at] : o[at - d_len]) -= c;
+      }
+      tau = std::max(tau, total);
+      const auto n_terms =
+          static_cast<double>(rows_.offsets[i + 1] - rows_.offsets[i] + (v.extra.empty() ? 0 : 1));
+      tau_up = std::max(tau_up, total * (1.0 + n_terms * eps));
+    }
+    MUSEL_PETSC(MatSeqAIJRestoreArrayWrite(diagonal, &da));
+    MUSEL_PETSC(MatSeqAIJRestoreArrayWrite(off, &oa));
+  }
+
   // Solves and certifies; x starts from `warm` (this rank's rows) or χ. Collective.
   petsc_measure_result solve(const system_values& v, std::span<const double> warm,
                              const measure_options& o) {
     const auto t0 = std::chrono::steady_clock::now();
-    validate(v);
     const std::size_t nr = rows_.num_rows();
-    // τ and its rounding bound, as build_pi computes them; the rows of I − Π one at a time
-    // (the values are not kept: PETSc holds them).
-    double tau = 0.0, tau_up = 0.0;
-    if (col_idx_.empty() && !rows_.transitions.empty() && assembled_)
-      throw std::logic_error("petsc_system: the pattern was released after a one-shot solve");
-    std::vector<PetscScalar> row;
-    for (std::size_t i = 0; i < nr; ++i) {
-      double total = v.extra.empty() ? 0.0 : v.extra[i];
-      row.assign(row_ptr_[i + 1] - row_ptr_[i], 0.0);
-      row[0] = 1.0 - total;
-      for (auto k = rows_.offsets[i]; k < rows_.offsets[i + 1]; ++k) {
-        total += v.cost[k];
-        row[slot_[k]] -= v.cost[k];
-      }
-      tau = std::max(tau, total);
-      const auto d =
-          static_cast<double>(rows_.offsets[i + 1] - rows_.offsets[i] + (v.extra.empty() ? 0 : 1));
-      tau_up = std::max(tau_up, total * (1.0 + d * eps));
-      const auto grow = static_cast<PetscInt>(rows_.first + i);
-      MUSEL_PETSC(MatSetValues(a_, 1, &grow, static_cast<PetscInt>(row.size()),
-                               col_idx_.data() + row_ptr_[i], row.data(), INSERT_VALUES));
-    }
+    // τ and its rounding bound, as build_pi computes them; the values of I − Π written into
+    // PETSc's two value arrays at the places the constructor found (as PETSc's own
+    // MatUpdateMPIAIJWithArray does), row by row in one pass over the transitions; or, for
+    // the solve a system was built for, both found by the constructor already.
+    if (!written_ && !places_)
+      throw std::logic_error("petsc_system: a system built for one solve was solved again");
+    double tau = tau_, tau_up = tau_up_;
+    if (!written_) write_values(v, tau, tau_up);
     double reduced[2] = {tau, tau_up}, global[2] = {0.0, 0.0};
     MPI_Allreduce(reduced, global, 2, MPI_DOUBLE, MPI_MAX, world());
     tau = global[0];
     tau_up = global[1];
-    MUSEL_PETSC(MatAssemblyBegin(a_, MAT_FINAL_ASSEMBLY));
-    MUSEL_PETSC(MatAssemblyEnd(a_, MAT_FINAL_ASSEMBLY));
+    if (!written_) {
+      // The new values' assembly (no stash, no new entries): the matrix's state moves on, so
+      // that the Jacobi preconditioner takes the new diagonal. (Values written by the
+      // constructor were assembled with the pattern.)
+      MUSEL_PETSC(MatAssemblyBegin(a_, MAT_FINAL_ASSEMBLY));
+      MUSEL_PETSC(MatAssemblyEnd(a_, MAT_FINAL_ASSEMBLY));
+    }
+    written_ = false;
     MUSEL_PETSC(KSPSetOperators(ksp_, a_, a_));
     assembled_ = true;
-    if (one_shot_) {
-      // A single solve (petsc_measure): the pattern's copy is not needed again.
-      col_idx_ = {};
-      row_ptr_ = {};
-    }
 
     PetscScalar* p = nullptr;
     MUSEL_PETSC(VecGetArray(b_, &p));
@@ -416,6 +627,8 @@ class petsc_system {
     MUSEL_PETSC(VecRestoreArrayRead(x_, &xa));
     r.ksp = ksp_type();
     r.build_seconds = build_seconds_;
+    r.ghost_seconds = g_.seconds();
+    r.pattern_seconds = pattern_seconds_;
     r.report.seconds = seconds_since(t0);
     return r;
   }
@@ -467,9 +680,12 @@ class petsc_system {
  private:
   const row_block& rows_;
   ghosts g_;
-  std::vector<std::uint64_t> row_ptr_;
-  std::vector<PetscInt> col_idx_;
-  std::vector<std::uint32_t> slot_;  // per transition: its entry within the row (0: diagonal)
+  // The two CSR blocks PETSc's matrix is made of (it borrows them: they outlive a_).
+  big_vector<PetscInt> di_, dj_, oi_, oj_;
+  big_vector<PetscScalar> da_, oa_;
+  // Per transition: its entry's place in its row, the diagonal block's entries first, then
+  // the off-diagonal block's; per row: the diagonal's place.
+  big_vector<std::uint32_t> slot_, diag_;
   std::vector<double> ext_;
   Mat a_ = nullptr;
   Vec x_ = nullptr, b_ = nullptr;
@@ -477,10 +693,11 @@ class petsc_system {
   stop_test stop_;
   int max_restarts_ = 6;
   double build_seconds_ = 0.0;
+  double pattern_seconds_ = 0.0;
   bool assembled_ = false;
-
- public:
-  bool one_shot_ = false;  // free the pattern after the first assembly
+  bool written_ = false;  // the constructor wrote the values of the first solve
+  bool places_ = false;   // the entries' places are kept: solve() takes any values
+  double tau_ = 0.0, tau_up_ = 0.0;
 };
 
 // The rows as a small automaton of their own: states [0, rows) are the block's rows, states
@@ -518,6 +735,9 @@ petsc_session::petsc_session() {
   PetscBool up = PETSC_FALSE;
   PetscInitialized(&up);
   if (!up) {
+    const char* options = std::getenv("PETSC_OPTIONS");
+    if (!options || !std::strstr(options, "-malloc"))
+      PetscMallocSet(huge_malloc, huge_free, huge_realloc);
     if (PetscInitializeNoArguments() != 0) throw std::runtime_error("PETSc failed to start");
     owner_ = true;
   }
@@ -567,9 +787,9 @@ petsc_measure_result petsc_measure(const row_block& rows, const measure_options&
                                    const petsc_options& petsc) {
   const auto t0 = std::chrono::steady_clock::now();
   require_costs(rows);
-  petsc_system sys(rows, petsc);
-  sys.one_shot_ = true;
-  petsc_measure_result r = sys.solve({rows.costs, {}, rows.chi}, options.warm_start, options);
+  const system_values values{rows.costs, {}, rows.chi};
+  petsc_system sys(rows, petsc, &values);
+  petsc_measure_result r = sys.solve(values, options.warm_start, options);
   r.report.setup_seconds += sys.build_seconds();
   r.report.seconds = seconds_since(t0);
   return r;

@@ -25,7 +25,10 @@ namespace musel::distributed {
 /// PETSc (and MPI, when nobody has started it) for the lifetime of the object: the first
 /// session of the process initialises, its destructor finalises. Options come from the
 /// environment variable PETSC_OPTIONS (for example "-ksp_type gmres -ksp_monitor"), since the
-/// command line belongs to musel. Throws std::runtime_error when PETSc fails to start.
+/// command line belongs to musel. The session that initialises PETSc gives it an allocator
+/// that asks for transparent huge pages on large blocks (PetscMallocSet), unless
+/// PETSC_OPTIONS names a -malloc option (PETSc's debugging allocator then). Throws
+/// std::runtime_error when PETSc fails to start.
 class petsc_session {
  public:
   petsc_session();
@@ -87,14 +90,19 @@ struct petsc_measure_result {
   /// costs and the maxima reduced over ranks; method is bicgstab (also under gmres, which
   /// musel's solver_method has no name for: see `ksp`).
   solve_report report;
-  std::string ksp;             ///< the KSP type PETSc used
-  int ranks = 1;               ///< MPI ranks of the solve
-  double build_seconds = 0.0;  ///< the matrix and scatter set-up, part of report.seconds
+  std::string ksp;  ///< the KSP type PETSc used
+  int ranks = 1;    ///< MPI ranks of the solve
+  /// The matrix and scatter set-up (the ghost list, the two CSR blocks, PETSc's assembly),
+  /// part of report.setup_seconds; the values of the solve are in report.setup_seconds too.
+  double build_seconds = 0.0;
+  double ghost_seconds = 0.0;    ///< part of build_seconds: the ghost list, the targets' indices
+  double pattern_seconds = 0.0;  ///< part of build_seconds: the two CSR blocks, before PETSc
 };
 
 /// μ = (I − Π)⁻¹χ on the ranks: every rank passes its own block (together they cover
-/// [0, num_states) in rank order) and gets μ of its rows. The matrix I − Π is a MATMPIAIJ
-/// preallocated from the rows' lengths; options.tolerance is the certified error target
+/// [0, num_states) in rank order) and gets μ of its rows. The matrix I − Π is a MATMPIAIJ made
+/// from the rank's two CSR blocks, built in one pass over the rows and handed to PETSc without
+/// a copy (MatCreateMPIAIJWithSplitArrays); options.tolerance is the certified error target
 /// (method, direct_limit and on_iteration are not used). Collective; throws model_error for
 /// missing or invalid costs (on every rank, naming the state) and std::runtime_error when
 /// PETSc fails.
