@@ -1,10 +1,14 @@
 // The live view must not slow the robots (issue 14; bench/README.md, "live view"): robots run
-// missions on the robot plant over TCP, an event round trip every millisecond each, for a few
-// seconds, once without the view (dcm_server_config::live off, no HTTP server) and once with
-// it and `pages` open pages: each reads the stream and fetches what an update says changed
-// (identification, performance, supervisor), as the page does. Counters: round-trip p50 and
-// p99 (ms), round trips, pages' updates per second each, and with the view the server's
-// threads, descriptors and RSS (KiB) before the pages opened and after they closed.
+// missions on the robot plant over TCP for a few seconds, once without the view
+// (dcm_server_config::live off, no HTTP server) and once with it and `pages` open pages: each
+// reads the stream and fetches what an update says changed (identification, performance,
+// supervisor), as the page does. Each robot sends one event every `period` ms on a fixed
+// schedule (the offered load is robots * 1000 / period events a second), or with period 0 as
+// fast as it can (a round trip, then 1 ms of sleep: the two cores saturated). Counters:
+// round-trip p50 and p99 (ms), round trips, sends late by more than 1 ms and schedule slots
+// missed (period > 0), the 1-minute load average at the start, pages' updates per second each,
+// and with the view the server's threads, descriptors and RSS (KiB) before the pages opened and
+// after they closed.
 #include <benchmark/benchmark.h>
 #include <dirent.h>
 #include <httplib.h>
@@ -20,6 +24,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -63,8 +68,39 @@ double percentile(std::vector<double>& v, double p) {
                     static_cast<std::size_t>(p * static_cast<double>(v.size() - 1) + 0.5))];
 }
 
+// CPU time (ms) the threads named `name` have run, from /proc/self/task/*/schedstat.
+double threads_cpu_ms(const std::string& name) {
+  double ns = 0.0;
+  if (DIR* d = opendir("/proc/self/task")) {
+    while (dirent* e = readdir(d)) {
+      if (e->d_name[0] == '.') continue;
+      const std::string task = std::string("/proc/self/task/") + e->d_name;
+      std::string comm;
+      std::getline(std::ifstream(task + "/comm"), comm);
+      if (comm != name) continue;
+      double run = 0.0;
+      if (std::ifstream(task + "/schedstat") >> run) ns += run;
+    }
+    closedir(d);
+  }
+  return ns / 1e6;
+}
+
+double load_average() {
+  double l = 0.0;
+  if (FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf", &l) != 1) l = 0.0;
+    std::fclose(f);
+  }
+  return l;
+}
+
 struct run_result {
   std::vector<double> round_trips_ms;
+  std::uint64_t late = 0, missed = 0;  // period > 0: sends > 1 ms late, slots skipped
+  double load0 = 0.0, load1 = 0.0;
+  // CPU ms a second while measuring: the view's threads (musel-view), the pages' readers.
+  double view_cpu = 0.0, pages_cpu = 0.0;
   double updates_per_second = 0.0;  // per page
   std::uint64_t refused = 0;
   std::size_t threads0 = 0, threads1 = 0, fds0 = 0, fds1 = 0, rss0 = 0, rss1 = 0, rss_trimmed = 0;
@@ -72,8 +108,10 @@ struct run_result {
 };
 
 // view: 0 off, 1 on with the view's threads at nice +10 (http_view_options::nice = 10), 2 on
-// at the robots' priority (nice 0, the default, as musel serve runs it).
-run_result run(std::size_t robots, std::size_t pages, double seconds, int view_mode) {
+// at the robots' priority (nice 0, the default, as musel serve runs it). period_ms: one event
+// a robot every period_ms on a fixed schedule, or 0: as fast as it can.
+run_result run(std::size_t robots, std::size_t pages, double seconds, int view_mode,
+               int period_ms) {
   const bool view_on = view_mode != 0;
   dcm_server_config c;
   c.plant = robot_plant();
@@ -90,13 +128,18 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
     vo.nice = view_mode == 2 ? 0 : 10;
     view.emplace(*d, std::move(vo));
     view->start();
+    // As a page does when it opens; this also waits for Graphviz, which draws the plant once
+    // at the view's start (a quarter of a second of CPU), so that it does not run into the
+    // measurement.
+    httplib::Client("127.0.0.1", view->port()).Get("/api/plant.svg");
   }
   const automaton& g = d->plant();
   run_result r;
   std::mutex m;
   std::atomic<bool> stop{false}, measuring{false};
   std::atomic<std::size_t> ready{0};
-  std::atomic<std::uint64_t> refused{0};
+  std::atomic<std::uint64_t> refused{0}, late{0}, missed{0};
+  const auto period = std::chrono::milliseconds(period_ms);
   std::vector<std::thread> fleet;
   for (std::size_t i = 0; i < robots; ++i)
     fleet.emplace_back([&, i] {
@@ -106,6 +149,9 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
       tcp_link link("127.0.0.1", srv.port());
       dcm_reply reply = link.reset(i);
       ++ready;
+      // The robots' schedules are spread over one period, so that they do not all send at once.
+      auto next_send =
+          clock_type::now() + period * static_cast<long>(i) / static_cast<long>(robots);
       for (int k = 0; !stop; ++k) {
         std::string event;
         if (reply.decision) {
@@ -120,12 +166,26 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
           }
           event = g.events().name(unc[rng() % unc.size()]);
         }
+        if (period_ms > 0) {
+          std::this_thread::sleep_until(next_send);
+          if (measuring && clock_type::now() - next_send > std::chrono::milliseconds(1)) ++late;
+        }
         const auto t0 = clock_type::now();
         reply = link.report(event);
         const auto t1 = clock_type::now();
         if (!reply.ok) ++refused;
         if (measuring) mine.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
-        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        if (period_ms == 0) {
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          continue;
+        }
+        next_send += period;
+        // A robot more than a period behind skips the slots it missed (and counts them).
+        if (t1 - next_send > period) {
+          const auto behind = (t1 - next_send) / period;
+          if (measuring) missed += static_cast<std::uint64_t>(behind);
+          next_send += period * behind;
+        }
       }
       link.close();
       std::lock_guard lock(m);
@@ -169,6 +229,8 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
       });
     });
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // pages open, robots settle
+  r.load0 = load_average();
+  const double view_cpu0 = threads_cpu_ms("musel-view"), pages_cpu0 = threads_cpu_ms("bench-page");
   measuring = true;
   const auto m0 = clock_type::now();
   // RSS every 10 s while the pages read: a leak grows with the time, a cache plateaus.
@@ -177,7 +239,10 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
     if (view) r.rss_samples.push_back(rss_kib());
   }
   measuring = false;
+  r.load1 = load_average();
   const double measured = std::chrono::duration<double>(clock_type::now() - m0).count();
+  r.view_cpu = (threads_cpu_ms("musel-view") - view_cpu0) / measured;
+  r.pages_cpu = (threads_cpu_ms("bench-page") - pages_cpu0) / measured;
   close_pages = true;
   for (std::thread& t : readers) t.join();
   if (view) {
@@ -196,6 +261,8 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
   if (view) view->stop();
   srv.stop();
   r.refused = refused;
+  r.late = late;
+  r.missed = missed;
   r.updates_per_second =
       pages ? static_cast<double>(updates) / static_cast<double>(pages) / measured : 0;
   return r;
@@ -207,14 +274,23 @@ void BM_robots_with_live_view(benchmark::State& state) {
   const auto mode = static_cast<int>(state.range(2));
   const bool view = mode != 0;
   const double seconds = static_cast<double>(state.range(3));
+  const auto period = static_cast<int>(state.range(4));
   for (auto _ : state) {
-    run_result r = run(robots, pages, seconds, mode);
+    run_result r = run(robots, pages, seconds, mode, period);
     state.counters["round_trips"] = static_cast<double>(r.round_trips_ms.size());
+    state.counters["load"] = r.load0;
+    state.counters["load_end"] = r.load1;
+    if (period > 0) {
+      state.counters["late"] = static_cast<double>(r.late);
+      state.counters["missed"] = static_cast<double>(r.missed);
+    }
     state.counters["p50_ms"] = percentile(r.round_trips_ms, 0.50);
     state.counters["p99_ms"] = percentile(r.round_trips_ms, 0.99);
     state.counters["refused"] = static_cast<double>(r.refused);
     if (view) {
       state.counters["updates_per_s"] = r.updates_per_second;
+      state.counters["view_cpu_ms_per_s"] = r.view_cpu;
+      state.counters["pages_cpu_ms_per_s"] = r.pages_cpu;
       state.counters["threads"] = static_cast<double>(r.threads0);
       state.counters["threads_after"] = static_cast<double>(r.threads1);
       state.counters["fds"] = static_cast<double>(r.fds0);
@@ -260,30 +336,36 @@ void BM_session_event_in_process(benchmark::State& state) {
 }
 BENCHMARK(BM_session_event_in_process)->Arg(0)->Arg(1)->ArgName("live");
 
-// robots, pages, view, seconds: without the view, with it at nice +10, and with it at the
-// robots' priority, alternating, then the minute of 100 streams (nice +10).
-BENCHMARK(BM_robots_with_live_view)
-    ->Args({50, 0, 0, 10})
-    ->Args({50, 10, 1, 10})
-    ->Args({50, 10, 2, 10})
-    ->Args({50, 0, 0, 10})
-    ->Args({50, 10, 1, 10})
-    ->Args({50, 10, 2, 10})
-    ->Args({50, 100, 1, 60})
-    ->ArgNames({"robots", "pages", "view", "seconds"})
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-
-// MUSEL_BENCH_VIEW_LONG=1 adds 100 pages for three minutes (is the RSS growth a leak?).
-[[maybe_unused]] const bool long_run = [] {
-  if (std::getenv("MUSEL_BENCH_VIEW_LONG"))
+// robots, pages, view, seconds, period (ms; 0: as fast as it can): at each period, four
+// rounds of without the view, with it at the robots' priority (view:2) and with it at nice +10
+// (view:1), alternating; then the minute of 100 streams. Select with --benchmark_filter, e.g.
+// 'period:10$'.
+[[maybe_unused]] const bool registered = [] {
+  for (int period : {0, 10, 5, 20})
+    for (int round = 0; round < 4; ++round)
+      for (int mode : {0, 2, 1})
+        benchmark::RegisterBenchmark("BM_robots_with_live_view", BM_robots_with_live_view)
+            ->Args({50, mode ? 10 : 0, mode, 10, period})
+            ->ArgNames({"robots", "pages", "view", "seconds", "period"})
+            ->Iterations(1)
+            ->Unit(benchmark::kSecond)
+            ->UseRealTime();
+  for (int period : {0, 10})
     benchmark::RegisterBenchmark("BM_robots_with_live_view", BM_robots_with_live_view)
-        ->Args({50, 100, 1, 180})
-        ->ArgNames({"robots", "pages", "view", "seconds"})
+        ->Args({50, 100, 1, 60, period})
+        ->ArgNames({"robots", "pages", "view", "seconds", "period"})
         ->Iterations(1)
         ->Unit(benchmark::kSecond)
         ->UseRealTime();
+  // MUSEL_BENCH_VIEW_LONG=1 adds 100 pages for three minutes (is the RSS growth a leak?).
+  if (std::getenv("MUSEL_BENCH_VIEW_LONG"))
+    for (int period : {0, 10})
+      benchmark::RegisterBenchmark("BM_robots_with_live_view", BM_robots_with_live_view)
+          ->Args({50, 100, 1, 180, period})
+          ->ArgNames({"robots", "pages", "view", "seconds", "period"})
+          ->Iterations(1)
+          ->Unit(benchmark::kSecond)
+          ->UseRealTime();
   return true;
 }();
 
