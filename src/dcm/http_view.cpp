@@ -71,9 +71,11 @@ void send_json(httplib::Response& res, const json& j) {
   res.set_content(j.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
 }
 
-// The stream's JSON is written straight into a string, without nlohmann's DOM (at 50 robots
-// and ten updates a second, building and freeing the DOM was half of the view's CPU): the
-// same text as dump(-1, ' ', false, error_handler_t::replace) would give.
+// The fleet's JSON (each stream update's, GET /api/fleet) is written straight into a string,
+// without nlohmann's DOM: at 50 robots and ten updates a second, building and freeing the DOM
+// was a third of the view's CPU (bench/README.md, "live view"). The same JSON as
+// dump(-1, ' ', false, error_handler_t::replace) gives, but for a double, which may be
+// written with fewer digits (the shortest text that reads back as the same double).
 
 // Appends `s` as a JSON string. Names outside ASCII go through nlohmann, for its checking of
 // UTF-8 (an invalid byte becomes U+FFFD).
@@ -121,8 +123,8 @@ void append_number(std::string& out, std::uint64_t v) {
   fmt::format_to(std::back_inserter(out), "{}", v);
 }
 
-// As nlohmann writes a double: the shortest text that reads back, with ".0" when it would
-// read as an integer; null when it is not finite.
+// A double: the shortest text that reads back, with ".0" when it would read as an integer
+// (as nlohmann writes it); null when it is not finite.
 void append_number(std::string& out, double v) {
   if (!std::isfinite(v)) {
     out += "null";
