@@ -16,11 +16,9 @@
 #include <asio.hpp>
 #include <atomic>
 #include <cerrno>
-#include <cmath>
 #include <condition_variable>
 #include <ctime>
 #include <fstream>
-#include <iterator>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -71,68 +69,8 @@ void send_json(httplib::Response& res, const json& j) {
   res.set_content(j.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
 }
 
-// The fleet's JSON (each stream update's, GET /api/fleet) is written straight into a string,
-// without nlohmann's DOM: at 50 robots and ten updates a second, building and freeing the DOM
-// was a third of the view's CPU (bench/README.md, "live view"). The same JSON as
-// dump(-1, ' ', false, error_handler_t::replace) gives, but for a double, which may be
-// written with fewer digits (the shortest text that reads back as the same double).
-
-// Appends `s` as a JSON string. Names outside ASCII go through nlohmann, for its checking of
-// UTF-8 (an invalid byte becomes U+FFFD).
-void append_string(std::string& out, std::string_view s) {
-  if (std::any_of(s.begin(), s.end(),
-                  [](char c) { return static_cast<unsigned char>(c) >= 0x80; })) {
-    out += json(std::string(s)).dump(-1, ' ', false, json::error_handler_t::replace);
-    return;
-  }
-  out += '"';
-  for (const char ch : s) {
-    switch (ch) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\b':
-        out += "\\b";
-        break;
-      case '\f':
-        out += "\\f";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(ch) < 0x20)
-          fmt::format_to(std::back_inserter(out), "\\u{:04x}", static_cast<unsigned>(ch));
-        else
-          out += ch;
-    }
-  }
-  out += '"';
-}
-
-void append_number(std::string& out, std::uint64_t v) {
-  fmt::format_to(std::back_inserter(out), "{}", v);
-}
-
-// A double: the shortest text that reads back, with ".0" when it would read as an integer
-// (as nlohmann writes it); null when it is not finite.
-void append_number(std::string& out, double v) {
-  if (!std::isfinite(v)) {
-    out += "null";
-    return;
-  }
-  const std::size_t from = out.size();
-  fmt::format_to(std::back_inserter(out), "{}", v);
-  if (out.find_first_of(".e", from) == std::string::npos) out += ".0";
+json name_or_null(const automaton& g, std::optional<event_id> e) {
+  return e ? json(g.events().name(*e)) : json(nullptr);
 }
 
 // Once per thread: names the calling thread musel-view and raises its nice value by `by`
@@ -343,72 +281,32 @@ struct http_view::impl {
   }
 
   // --- the JSON ---------------------------------------------------------------------------
-  // The fleet (GET /api/fleet, and each update's "fleet"), appended to `out`: {"time",
-  // "sessions": [{"id", "robot", "state", "state_index", "supervisor_state", "enabled",
-  // "disabled", "decision", "last_events": [{"event", "time"}], "missions", "outcomes",
-  // "generation"}]} (docs/protocol.md).
-  void fleet_text(const live_fleet& f, std::string& out) const {
+  json fleet_json(const live_fleet& f) const {
     const automaton& g = d.plant();
-    const event_table& ev = g.events();
-    auto names = [&](const std::vector<event_id>& es) {
-      out += '[';
-      for (std::size_t k = 0; k < es.size(); ++k) {
-        if (k) out += ',';
-        append_string(out, ev.name(es[k]));
-      }
-      out += ']';
-    };
-    out += "{\"time\":";
-    append_number(out, f.time);
-    out += ",\"sessions\":[";
-    for (std::size_t i = 0; i < f.sessions.size(); ++i) {
-      const live_session& s = f.sessions[i];
-      if (i) out += ',';
-      out += "{\"id\":";
-      append_number(out, s.id);
-      out += ",\"robot\":";
-      append_string(out, s.robot);
-      out += ",\"state\":";
-      append_string(out, g.state_name(s.state));
-      out += ",\"state_index\":";
-      append_number(out, std::uint64_t{s.state});
-      out += ",\"supervisor_state\":";
-      if (s.supervisor_state)
-        append_number(out, std::uint64_t{*s.supervisor_state});
-      else
-        out += "null";
-      out += ",\"enabled\":";
-      names(s.enabled);
-      out += ",\"disabled\":";
-      names(s.disabled);
-      out += ",\"decision\":";
-      if (s.decision)
-        append_string(out, ev.name(*s.decision));
-      else
-        out += "null";
-      out += ",\"last_events\":[";
-      for (std::size_t k = 0; k < s.last_events.size(); ++k) {
-        if (k) out += ',';
-        out += "{\"event\":";
-        append_string(out, ev.name(s.last_events[k].event));
-        out += ",\"time\":";
-        append_number(out, s.last_events[k].time);
-        out += '}';
-      }
-      out += "],\"missions\":";
-      append_number(out, s.missions);
-      out += ",\"outcomes\":{";
-      for (std::size_t k = 0; k < s.outcomes.size(); ++k) {
-        if (k) out += ',';
-        append_string(out, ev.name(s.outcomes[k].first));
-        out += ':';
-        append_number(out, s.outcomes[k].second);
-      }
-      out += "},\"generation\":";
-      append_number(out, s.generation);
-      out += '}';
+    json sessions = json::array();
+    for (const live_session& s : f.sessions) {
+      json enabled = json::array(), disabled = json::array(), last = json::array();
+      for (event_id e : s.enabled) enabled.push_back(g.events().name(e));
+      for (event_id e : s.disabled) disabled.push_back(g.events().name(e));
+      for (const live_event& e : s.last_events)
+        last.push_back({{"event", g.events().name(e.event)}, {"time", e.time}});
+      json outcomes = json::object();
+      for (const auto& [e, n] : s.outcomes) outcomes[g.events().name(e)] = n;
+      sessions.push_back(
+          {{"id", s.id},
+           {"robot", s.robot},
+           {"state", g.state_name(s.state)},
+           {"state_index", s.state},
+           {"supervisor_state", s.supervisor_state ? json(*s.supervisor_state) : json(nullptr)},
+           {"enabled", std::move(enabled)},
+           {"disabled", std::move(disabled)},
+           {"decision", name_or_null(g, s.decision)},
+           {"last_events", std::move(last)},
+           {"missions", s.missions},
+           {"outcomes", std::move(outcomes)},
+           {"generation", s.generation}});
     }
-    out += "]}";
+    return json{{"time", f.time}, {"sessions", std::move(sessions)}};
   }
 
   // The arena's geometry with the robots that reported a pose, by session.
@@ -640,18 +538,13 @@ struct http_view::impl {
   // The update numbered `n` (an SSE event), appended to `out`.
   void update_text(std::uint64_t n, const std::vector<std::string>& changed,
                    std::string& out) const {
-    out += "event: update\ndata: {\"seq\":";
-    append_number(out, n);
-    out += ",\"time\":";
-    append_number(out, d.live()->seconds());
-    out += ",\"changed\":[";
-    for (std::size_t k = 0; k < changed.size(); ++k) {
-      if (k) out += ',';
-      append_string(out, changed[k]);
-    }
-    out += "],\"fleet\":";
-    fleet_text(d.live()->fleet(), out);
-    out += "}\n\n";
+    const json j{{"seq", n},
+                 {"time", d.live()->seconds()},
+                 {"changed", changed},
+                 {"fleet", fleet_json(d.live()->fleet())}};
+    out += "event: update\ndata: ";
+    out += j.dump(-1, ' ', false, json::error_handler_t::replace);
+    out += "\n\n";
   }
 
   void broadcast() {
@@ -879,9 +772,7 @@ struct http_view::impl {
             });
     }
     s.Get("/api/fleet", api([this](auto&, auto& res, dcm_role) {
-            std::string text;
-            fleet_text(d.live()->fleet(), text);
-            res.set_content(std::move(text), "application/json");
+            send_json(res, fleet_json(d.live()->fleet()));
           }));
     s.Get("/api/plant", api([this](auto&, auto& res, dcm_role) {
             res.set_content(plant_json(), "application/json");
