@@ -147,8 +147,8 @@ struct decision_process {
       }
     }
     if (en) {
-      const bool ok = single ? enabled_controllable == 1
-                             : enabled_controllable >= 1 || !keeps_one(s);
+      const bool ok =
+          single ? enabled_controllable == 1 : enabled_controllable >= 1 || !keeps_one(s);
       if (!ok)
         *now = minus_infinity;
       else if (disabled == 0)
