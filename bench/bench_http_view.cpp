@@ -341,31 +341,21 @@ BENCHMARK(BM_session_event_in_process)->Arg(0)->Arg(1)->ArgName("live");
 // (view:1), alternating; then the minute of 100 streams. Select with --benchmark_filter, e.g.
 // 'period:10$'.
 [[maybe_unused]] const bool registered = [] {
-  for (int period : {0, 10, 5, 20})
-    for (int round = 0; round < 4; ++round)
-      for (int mode : {0, 2, 1})
-        benchmark::RegisterBenchmark("BM_robots_with_live_view", BM_robots_with_live_view)
-            ->Args({50, mode ? 10 : 0, mode, 10, period})
-            ->ArgNames({"robots", "pages", "view", "seconds", "period"})
-            ->Iterations(1)
-            ->Unit(benchmark::kSecond)
-            ->UseRealTime();
-  for (int period : {0, 10})
+  auto add = [](int pages, int mode, int seconds, int period) {
     benchmark::RegisterBenchmark("BM_robots_with_live_view", BM_robots_with_live_view)
-        ->Args({50, 100, 1, 60, period})
+        ->Args({50, pages, mode, seconds, period})
         ->ArgNames({"robots", "pages", "view", "seconds", "period"})
         ->Iterations(1)
         ->Unit(benchmark::kSecond)
         ->UseRealTime();
+  };
+  for (int period : {0, 10, 5, 20})
+    for (int round = 0; round < 4; ++round)
+      for (int mode : {0, 2, 1}) add(mode ? 10 : 0, mode, 10, period);
+  for (int period : {0, 10}) add(100, 1, 60, period);
   // MUSEL_BENCH_VIEW_LONG=1 adds 100 pages for three minutes (is the RSS growth a leak?).
   if (std::getenv("MUSEL_BENCH_VIEW_LONG"))
-    for (int period : {0, 10})
-      benchmark::RegisterBenchmark("BM_robots_with_live_view", BM_robots_with_live_view)
-          ->Args({50, 100, 1, 180, period})
-          ->ArgNames({"robots", "pages", "view", "seconds", "period"})
-          ->Iterations(1)
-          ->Unit(benchmark::kSecond)
-          ->UseRealTime();
+    for (int period : {0, 10}) add(100, 1, 180, period);
   return true;
 }();
 

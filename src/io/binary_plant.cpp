@@ -75,24 +75,28 @@ std::uint64_t align_up(std::uint64_t x) {
   return (x + (binary_plant_alignment - 1)) & ~std::uint64_t{binary_plant_alignment - 1};
 }
 
-// zlib's crc32 over any length (its length argument is 32-bit), on both cores for big
-// sections: per-piece CRCs joined with crc32_combine.
-std::uint32_t crc_of(const unsigned char* data, std::uint64_t size) {
-  auto serial = [](const unsigned char* p, std::uint64_t n) {
+// The CRC-32 of p[0, n) continued from `crc` (0 to start): ISA-L's where it is built in, else
+// zlib's over any length (its length argument is 32-bit).
+std::uint32_t crc_continue(std::uint32_t crc, const unsigned char* p, std::uint64_t n) {
 #ifdef MUSEL_WITH_ISAL
-    return static_cast<std::uint32_t>(crc32_gzip_refl(0, p, n));
+  return static_cast<std::uint32_t>(crc32_gzip_refl(crc, p, n));
 #else
-    constexpr std::uint64_t piece = std::uint64_t{1} << 30;
-    uLong crc = crc32(0L, Z_NULL, 0);
-    while (n > 0) {
-      const auto k = static_cast<uInt>(std::min<std::uint64_t>(n, piece));
-      crc = crc32(crc, p, k);
-      p += k;
-      n -= k;
-    }
-    return static_cast<std::uint32_t>(crc);
+  constexpr std::uint64_t piece = std::uint64_t{1} << 30;
+  uLong c = crc;
+  while (n > 0) {
+    const auto k = static_cast<uInt>(std::min<std::uint64_t>(n, piece));
+    c = crc32(c, p, k);
+    p += k;
+    n -= k;
+  }
+  return static_cast<std::uint32_t>(c);
 #endif
-  };
+}
+
+// The CRC-32 of a whole section, on both cores for big sections: per-piece CRCs joined with
+// crc32_combine.
+std::uint32_t crc_of(const unsigned char* data, std::uint64_t size) {
+  auto serial = [](const unsigned char* p, std::uint64_t n) { return crc_continue(0, p, n); };
   constexpr std::uint64_t parallel_from = std::uint64_t{64} << 20;
   const unsigned threads = std::max(1u, std::min(4u, std::thread::hardware_concurrency()));
   if (size < parallel_from || threads == 1) return serial(data, size);
@@ -619,12 +623,7 @@ loaded_file load_file(const std::filesystem::path& file) {
           const std::uint64_t a = std::max(at, extent[k].first),
                               b = std::min(end, extent[k].second);
           if (a >= b) continue;
-#ifdef MUSEL_WITH_ISAL
-          parts[t][k].crc = crc32_gzip_refl(parts[t][k].crc, data + a, b - a);
-#else
-          parts[t][k].crc = static_cast<std::uint32_t>(
-              crc32(parts[t][k].crc, data + a, static_cast<uInt>(b - a)));
-#endif
+          parts[t][k].crc = crc_continue(parts[t][k].crc, data + a, b - a);
           parts[t][k].bytes += b - a;
         }
       }
