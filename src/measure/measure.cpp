@@ -889,13 +889,18 @@ void record(solve_report& rep, const certificate& c, double tolerance) {
     rep.status = c.bound <= tolerance ? solve_status::converged : solve_status::not_converged;
 }
 
+// μ's vector, which the caller keeps: on huge pages, as the solver's own vectors are (its 4 KiB
+// first-touch faults were 0.2–0.3 s of every evaluation of a 10^7-state synthesis).
 std::vector<double> initial_guess(std::size_t n, std::span<const double> chi,
                                   const measure_options& o) {
-  if (o.warm_start.empty()) return {chi.begin(), chi.end()};
-  if (o.warm_start.size() != n)
+  if (!o.warm_start.empty() && o.warm_start.size() != n)
     throw model_error(
         fmt::format("warm start has {} values for {} states", o.warm_start.size(), n));
-  return {o.warm_start.begin(), o.warm_start.end()};
+  const std::span<const double> from = o.warm_start.empty() ? chi : o.warm_start;
+  std::vector<double> x;
+  detail::reserve_huge_pages(x, n);
+  x.assign(from.begin(), from.end());
+  return x;
 }
 
 // Gauss–Seidel: x_i ← (χ_i + Σ_{j≠i} Π[i][j] x_j) / (1 − Π[i][i]). Each update contracts the
@@ -1218,7 +1223,10 @@ std::vector<double> total_costs(const automaton& g) {
   }
   const auto offsets = g.offsets();
   const auto costs = g.costs();
-  for (state_id s = 0; s < g.num_states(); ++s)
+  // Each row summed in order by one thread: the same totals whatever the threads.
+  const auto rows = static_cast<std::int64_t>(g.num_states());
+#pragma omp parallel for schedule(static) if (rows > 50000)
+  for (std::int64_t s = 0; s < rows; ++s)
     for (std::uint64_t i = offsets[s]; i < offsets[s + 1]; ++i) out[s] += costs[i];
   return out;
 }

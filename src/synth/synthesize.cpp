@@ -7,10 +7,12 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <optional>
 #include <unordered_map>
 
 #include "musel/error.hpp"
 #include "util/hash.hpp"
+#include "util/memory.hpp"
 #include "util/timer.hpp"
 
 namespace musel {
@@ -251,16 +253,21 @@ struct decision_process {
 // Π's values and keeps its vectors from one evaluation to the next.
 class evaluator {
  public:
-  evaluator(const automaton& plant, const decision_process& dp) : dp_(dp), eval_(plant) {}
+  evaluator(const automaton& plant, const decision_process& dp)
+      : dp_(dp), eval_(sharing_structure(plant)) {}
 
   measure_result run(const flags& en, std::span<const double> warm, measure_options options) {
     const auto& d = dp_;
     const std::size_t n = d.num_states();
-    // Two cost buffers, swapped with the automaton's: a fresh cost vector an evaluation (80 MB
-    // at 10^6 states) came from mmap every time, and its page faults and zero-fill were part
-    // of the fixed cost of an evaluation (bench/README.md, "synthesis").
-    spare_.resize(d.tr.size());
-    double* c = spare_.data();
+    // One cost buffer, taken out of the automaton, rewritten and put back: a fresh cost vector
+    // an evaluation (80 MB at 10^6 states) came from mmap every time, and its page faults and
+    // zero-fill were part of the fixed cost of an evaluation (bench/README.md, "synthesis").
+    // Nothing reads the old costs. Empty before the first evaluation.
+    eval_.swap_costs(costs_);
+    detail::reserve_huge_pages(costs_, d.tr.size());
+    costs_.resize(d.tr.size());
+    double* c = costs_.data();
+    detail::reserve_huge_pages(chi_, n);
     chi_.resize(n);
     double alpha = 1.0;
     // States are independent and α is a maximum, so the pass runs on all cores with the same
@@ -302,11 +309,12 @@ class evaluator {
       }
       alpha = std::max(alpha, std::abs(chi_[s]));
     }
-    eval_.swap_costs(spare_);
+    eval_.swap_costs(costs_);
     for (state_id s = 0; s < n; ++s) eval_.set_chi(s, alpha == 1.0 ? chi_[s] : chi_[s] / alpha);
     // The warm start as it is, or scaled by 1/α into a buffer of its own.
     options.warm_start = warm;
     if (!warm.empty() && alpha != 1.0) {
+      detail::reserve_huge_pages(guess_, warm.size());
       guess_.assign(warm.begin(), warm.end());
       for (double& x : guess_) x /= alpha;
       options.warm_start = guess_;
@@ -322,10 +330,29 @@ class evaluator {
   }
 
  private:
+  // The automaton evaluated: the plant's transitions and offsets, borrowed (a copy of the
+  // plant cost 6.9 s at 10^7 states, a tenth of the synthesis: bench/README.md), with costs
+  // and χ of its own. synthesize() keeps the plant alive and unchanged while the evaluator
+  // lives. No state names: the costs it evaluates are derived from validated ones.
+  static automaton sharing_structure(const automaton& plant) {
+    automaton::borrowed_parts p;
+    p.events = plant.events_ptr();
+    p.offsets = plant.offsets();
+    p.transitions = plant.transitions();
+    p.chi = plant.chi();
+    p.alphabet.resize(plant.events().size());
+    for (event_id e = 0; e < p.alphabet.size(); ++e) p.alphabet[e] = plant.in_alphabet(e);
+    p.marked = plant.marking();
+    p.initial = plant.initial();
+    // A token for the borrowed spans' lifetime, which is the plant's (see above).
+    p.owner = std::make_shared<int>(0);
+    return automaton::from_borrowed(std::move(p));
+  }
+
   const decision_process& dp_;
   automaton eval_;
   measure_workspace workspace_;
-  std::vector<double> spare_;  // the costs of the evaluation before last, overwritten next
+  std::vector<double> costs_;  // empty but while the costs are rewritten
   std::vector<double> chi_;    // χ/(1 − d) of the last evaluation
   std::vector<double> guess_;  // the warm start, scaled by 1/α
 };
@@ -343,22 +370,40 @@ std::uint64_t policy_hash(const flags& en) {
   return h;
 }
 
+// Keeps the larger gain, the lower state on ties (the same answer whatever the threads).
+void keep_larger(improvement_bound& b, const improvement_bound& other) {
+  if (other.value > b.value || (other.value == b.value && other.state < b.state)) b = other;
+}
+
 // One improvement step of `optimal`: switch a state's action only on strict improvement.
 // States are independent, so the pass runs in parallel (flags are bytes: no shared words).
+// `gain` receives the largest improvement of the one-step value over the states with a
+// controllable event (largest_improvement's over those states, from the same best values):
+// when the step changes nothing it is most of the certificate, which then needs no pass of
+// its own over those states.
 std::size_t improve_optimal(const decision_process& dp, std::span<const double> mu,
-                            const flags& current, flags& next, double tol, std::size_t rows) {
+                            const flags& current, flags& next, double tol, std::size_t rows,
+                            improvement_bound* gain = nullptr) {
   next = current;
   std::size_t changed = 0;
+  improvement_bound largest;
+  largest.value = minus_infinity;
   const auto n = static_cast<std::int64_t>(rows);
 #pragma omp parallel reduction(+ : changed) if (n > 50000)
   {
     decision_process::scratch w;
-#pragma omp for schedule(dynamic, 4096)
+    improvement_bound local;
+    local.value = minus_infinity;
+#pragma omp for schedule(dynamic, 4096) nowait
     for (std::int64_t si = 0; si < n; ++si) {
       const auto s = static_cast<state_id>(si);
       if (!dp.has_controllable[s]) continue;
       double now = minus_infinity;
       const double best = dp.best_action(s, mu, w, tol / 2, &current, &now);
+      if (best - mu[s] > local.value) {
+        local.value = best - mu[s];
+        local.state = s;
+      }
       if (!(best > now + tol)) continue;
       bool differs = false;
       for (const auto& e : w.c) {
@@ -367,7 +412,10 @@ std::size_t improve_optimal(const decision_process& dp, std::span<const double> 
       }
       changed += differs;
     }
+#pragma omp critical(musel_improve_optimal)
+    keep_larger(largest, local);
   }
+  if (gain) *gain = largest;
   return changed;
 }
 
@@ -412,7 +460,7 @@ std::size_t improve_paper(const decision_process& dp, std::span<const double> mu
 }
 
 improvement_bound largest_improvement(const decision_process& dp, std::span<const double> mu,
-                                      std::size_t rows);
+                                      std::size_t rows, bool skip_controllable = false);
 
 }  // namespace
 
@@ -434,9 +482,10 @@ namespace {
 
 // The certificate over the states [0, rows) of a decision process already built (synthesize's
 // own: building another one and validating the costs again was two more serial passes over the
-// transitions at the end of every synthesis).
+// transitions at the end of every synthesis); with skip_controllable, over the states without a
+// controllable event only (the last improvement step found the others').
 improvement_bound largest_improvement(const decision_process& dp, std::span<const double> mu,
-                                      std::size_t rows) {
+                                      std::size_t rows, bool skip_controllable) {
   improvement_bound b;
   b.value = minus_infinity;
   const auto n = static_cast<std::int64_t>(std::min(rows, dp.num_states()));
@@ -448,6 +497,7 @@ improvement_bound largest_improvement(const decision_process& dp, std::span<cons
 #pragma omp for schedule(dynamic, 4096) nowait
     for (std::int64_t si = 0; si < n; ++si) {
       const auto s = static_cast<state_id>(si);
+      if (skip_controllable && dp.has_controllable[s]) continue;
       const double gain = dp.best_action(s, mu, w, 0.0) - mu[s];
       if (gain > local.value) {
         local.value = gain;
@@ -455,7 +505,7 @@ improvement_bound largest_improvement(const decision_process& dp, std::span<cons
       }
     }
 #pragma omp critical(musel_largest_improvement)
-    if (local.value > b.value || (local.value == b.value && local.state < b.state)) b = local;
+    keep_larger(b, local);
   }
   if (b.state == no_state) b.value = 0.0;
   return b;
@@ -534,10 +584,15 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
   // Whether the start lies outside the action space of `optimal` (the plant under single, say,
   // or a warm start with a deadlock): then the first step may lose, and policy iteration is
   // monotone from k = 1 on only.
-  bool start_outside = false;
-  if (!paper)
-    for (state_id s = 0; s < plant.num_states() && !start_outside; ++s)
-      start_outside = dp.has_controllable[s] && !dp.feasible(s, policy);
+  int start_outside = 0;
+  if (!paper) {
+    const auto rows = static_cast<std::int64_t>(n);
+#pragma omp parallel for schedule(static) reduction(max : start_outside) if (rows > 50000)
+    for (std::int64_t si = 0; si < rows; ++si) {
+      const auto s = static_cast<state_id>(si);
+      if (dp.has_controllable[s] && !dp.feasible(s, policy)) start_outside = 1;
+    }
+  }
   auto t0 = std::chrono::steady_clock::now();
   measure_result m = ev.run(policy, {}, at(eval_tol));
   synthesis_iteration row0;
@@ -580,13 +635,18 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
 
   std::unordered_map<std::uint64_t, std::size_t> seen{{policy_hash(policy), 0}};
   flags next;
+  // The certificate's part over the states with controllable events, when the last improvement
+  // step (rule optimal) found it on the final μ.
+  std::optional<improvement_bound> controllable_gain;
   for (;;) {
     auto t1 = std::chrono::steady_clock::now();
+    improvement_bound gain;
     const std::size_t changed = paper ? improve_paper(dp, m.mu, policy, next, tol, n)
-                                      : improve_optimal(dp, m.mu, policy, next, tol, n);
+                                      : improve_optimal(dp, m.mu, policy, next, tol, n, &gain);
     const double improve_seconds = seconds_since(t1);
     if (changed == 0 && eval_tol <= full) {
       r.converged = true;
+      if (!paper) controllable_gain = gain;
       break;
     }
     const std::size_t k = r.iterations.size();
@@ -657,7 +717,15 @@ synthesis_result synthesize(const automaton& plant, const synthesis_options& opt
         worst_decrease, worst_at, to_string(options.rule),
         paper ? " (the paper's Theorem 4.3 fails, docs/theory.md §4)" : " (numerical trouble?)"));
 
-  improvement_bound cert = largest_improvement(dp, m.mu, n);
+  improvement_bound cert;
+  if (controllable_gain) {
+    cert = largest_improvement(dp, m.mu, n, true);
+    if (cert.state == no_state) cert.value = minus_infinity;
+    keep_larger(cert, *controllable_gain);
+    if (cert.state == no_state) cert.value = 0.0;
+  } else {
+    cert = largest_improvement(dp, m.mu, n);
+  }
   r.certificate = cert.value;
   r.certificate_state = cert.state;
   if (cert.value > tol)

@@ -67,6 +67,8 @@ class automaton {
   void set_chi(state_id s, double value);
   bool marked(state_id s) const { return marked_[s] != 0; }
   void set_marked(state_id s, bool m) { marked_.writable()[s] = m ? 1 : 0; }
+  /// The marking, one flag (0 or 1) per state.
+  std::span<const unsigned char> marking() const noexcept { return marked_; }
 
   /// True when every transition carries an event cost π̃.
   bool has_costs() const noexcept { return !costs_.empty(); }
