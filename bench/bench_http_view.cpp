@@ -108,7 +108,8 @@ struct run_result {
 };
 
 // view: 0 off, 1 on with the view's threads at nice +10 (http_view_options::nice = 10), 2 on
-// at the robots' priority (nice 0, the default, as musel serve runs it). period_ms: one event
+// at the robots' priority (nice 0, SCHED_OTHER), 3 on in SCHED_BATCH at nice 0
+// (http_view_options::batch), 4 on in SCHED_BATCH at nice +5. period_ms: one event
 // a robot every period_ms on a fixed schedule, or 0: as fast as it can.
 run_result run(std::size_t robots, std::size_t pages, double seconds, int view_mode,
                int period_ms) {
@@ -125,7 +126,8 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
   if (view_on) {
     http_view_options vo;
     vo.max_streams = std::max<std::size_t>(pages, 1) + 4;
-    vo.nice = view_mode == 2 ? 0 : 10;
+    vo.nice = view_mode == 1 ? 10 : view_mode == 4 ? 5 : 0;
+    vo.batch = view_mode == 3 || view_mode == 4;
     view.emplace(*d, std::move(vo));
     view->start();
     // As a page does when it opens; this also waits for Graphviz, which draws the plant once
@@ -337,9 +339,9 @@ void BM_session_event_in_process(benchmark::State& state) {
 BENCHMARK(BM_session_event_in_process)->Arg(0)->Arg(1)->ArgName("live");
 
 // robots, pages, view, seconds, period (ms; 0: as fast as it can): at each period, four
-// rounds of without the view, with it at the robots' priority (view:2) and with it at nice +10
-// (view:1), alternating; then the minute of 100 streams. Select with --benchmark_filter, e.g.
-// 'period:10$'.
+// rounds of without the view, with it at the robots' priority (view:2), at nice +10 (view:1),
+// in SCHED_BATCH (view:3) and in SCHED_BATCH at nice +5 (view:4), alternating; then the minute
+// of 100 streams. Select with --benchmark_filter, e.g. 'view:[0-3]/seconds:10/period:10$'.
 [[maybe_unused]] const bool registered = [] {
   auto add = [](int pages, int mode, int seconds, int period) {
     benchmark::RegisterBenchmark("BM_robots_with_live_view", BM_robots_with_live_view)
@@ -351,7 +353,7 @@ BENCHMARK(BM_session_event_in_process)->Arg(0)->Arg(1)->ArgName("live");
   };
   for (int period : {0, 10, 5, 20})
     for (int round = 0; round < 4; ++round)
-      for (int mode : {0, 2, 1}) add(mode ? 10 : 0, mode, 10, period);
+      for (int mode : {0, 2, 1, 3, 4}) add(mode ? 10 : 0, mode, 10, period);
   for (int period : {0, 10}) add(100, 1, 60, period);
   // MUSEL_BENCH_VIEW_LONG=1 adds 100 pages for three minutes (is the RSS growth a leak?).
   if (std::getenv("MUSEL_BENCH_VIEW_LONG"))

@@ -7,6 +7,9 @@
 #include <dirent.h>
 #include <fmt/format.h>
 #include <httplib.h>
+#include <sched.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <fstream>
@@ -14,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include "musel/dcm/client.hpp"
@@ -613,6 +617,46 @@ TEST(HttpView, AnAddressBeyondLoopbackNeedsAuth) {
   EXPECT_NE(refusal({.host = "127.0.0.1", .auth = tokens(), .open_operator = true})
                 .find("--http-operator"),
             std::string::npos);
+}
+
+// The view's threads (named musel-view) run in the scheduling class and at the nice asked
+// for: SCHED_BATCH is policy 3 in /proc/self/task/TID/stat (field 41), the nice field 19.
+TEST(HttpView, TheViewsThreadsRunInTheSchedulingClassAndAtTheNiceAsked) {
+  const auto view_threads = [] {
+    std::vector<std::pair<int, int>> out;  // (policy, nice) of each musel-view thread
+    DIR* d = opendir("/proc/self/task");
+    while (dirent* e = d ? readdir(d) : nullptr) {
+      if (e->d_name[0] == '.') continue;
+      const std::string task = std::string("/proc/self/task/") + e->d_name;
+      std::string comm, stat;
+      std::getline(std::ifstream(task + "/comm"), comm);
+      std::getline(std::ifstream(task + "/stat"), stat);
+      if (comm != "musel-view") continue;
+      // The fields after the command's closing parenthesis, from field 3 (the state).
+      std::istringstream in(stat.substr(stat.rfind(')') + 2));
+      std::vector<std::string> f{"", "", ""};
+      for (std::string w; in >> w;) f.push_back(w);
+      if (f.size() > 41) out.emplace_back(std::stoi(f[41]), std::stoi(f[19]));
+    }
+    if (d) closedir(d);
+    return out;
+  };
+  // The nice is added to the starting thread's, once (not again in a request thread that
+  // inherited its listener's).
+  const int base = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));
+  for (const auto& [batch, nice] : {std::pair{true, 0}, std::pair{true, 5}, std::pair{false, 3}}) {
+    rig r({.nice = nice, .batch = batch});
+    httplib::Client c = r.client();
+    EXPECT_EQ(call(c, "GET", "/api/fleet").status, 200);
+    int n = 0;
+    c.Get("/api/stream", [&](const char*, std::size_t) { return ++n < 2; });
+    const auto threads = view_threads();
+    EXPECT_GE(threads.size(), 3u);  // the listener, the broadcaster, the pool
+    for (const auto& [policy, its_nice] : threads) {
+      EXPECT_EQ(policy, batch ? SCHED_BATCH : SCHED_OTHER) << "batch " << batch;
+      EXPECT_EQ(its_nice, std::min(19, base + nice)) << "batch " << batch;
+    }
+  }
 }
 
 std::size_t count_entries(const char* dir) {

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include <pthread.h>
+#include <sched.h>
 #include <spawn.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -22,6 +23,7 @@
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -73,20 +75,41 @@ json name_or_null(const automaton& g, std::optional<event_id> e) {
   return e ? json(g.events().name(*e)) : json(nullptr);
 }
 
-// Once per thread: names the calling thread musel-view and raises its nice value by `by`
-// (at most 19), so that the view's threads yield to the robots' I/O thread
-// (http_view_options::nice). Raising it needs no privilege; a failure leaves it as it was.
-void yield_to_robots(int by) {
+// How the view's threads yield to the robots (http_view_options::nice, ::batch): the nice
+// value they take, absolute (the starting thread's plus the option's, at most 19; an
+// increment would add up in a request thread that inherited its listener's), or none.
+struct view_priority {
+  std::optional<int> nice;
+  bool batch = false;
+};
+
+view_priority priority_for(const http_view_options& o) {
+  view_priority p{.batch = o.batch};
+  if (o.nice > 0) {
+    errno = 0;
+    const int now = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));
+    if (errno == 0) p.nice = std::min(19, now + o.nice);
+  }
+  return p;
+}
+
+// Once per thread: names the calling thread musel-view, puts it in SCHED_BATCH and at the
+// nice of `p`, so that the view's threads yield to the robots' I/O thread. Neither needs a
+// privilege; a failure leaves the thread as it was.
+void yield_to_robots(const view_priority& p) {
   thread_local bool done = false;
   if (done) return;
   done = true;
   // Named, so that top -H and perf show the view's threads apart from the robots'.
   pthread_setname_np(pthread_self(), "musel-view");
-  if (by <= 0) return;
-  const auto self = static_cast<id_t>(gettid());
-  errno = 0;
-  const int now = getpriority(PRIO_PROCESS, self);
-  if (errno == 0) setpriority(PRIO_PROCESS, self, std::min(19, now + by));
+  // A SCHED_BATCH thread keeps its fair share (its weight is its nice's) but its wake-ups do
+  // not preempt the running thread: a page's burst waits for the robot's reply, not the reverse.
+  if (p.batch) {
+    sched_param param{};
+    param.sched_priority = 0;
+    pthread_setschedparam(pthread_self(), SCHED_BATCH, &param);
+  }
+  if (p.nice) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), *p.nice);
 }
 
 std::string listen_text(const std::string& host, std::uint16_t port) {
@@ -895,10 +918,11 @@ void http_view::start() {
   s.svr->set_read_timeout(10);
   s.svr->set_write_timeout(5);
   s.routes();
-  // Every request thread lowers its priority at its first request (the pool's threads may
-  // also inherit it from the listener).
-  s.svr->set_pre_routing_handler([by = s.o.nice](const httplib::Request&, httplib::Response&) {
-    yield_to_robots(by);
+  // Every request thread lowers its priority at its first request (the pool's threads also
+  // inherit it from the listener, which makes them).
+  const view_priority priority = priority_for(s.o);
+  s.svr->set_pre_routing_handler([priority](const httplib::Request&, httplib::Response&) {
+    yield_to_robots(priority);
     return httplib::Server::HandlerResponse::Unhandled;
   });
   const std::string where = listen_text(s.o.host, s.o.port);
@@ -912,12 +936,12 @@ void http_view::start() {
           fmt::format("--http: cannot listen on {}: {}", where, std::strerror(errno)));
     s.port = s.o.port;
   }
-  s.listener = std::thread([&s] {
-    yield_to_robots(s.o.nice);
+  s.listener = std::thread([&s, priority] {
+    yield_to_robots(priority);
     s.svr->listen_after_bind();
   });
-  s.broadcaster = std::thread([&s] {
-    yield_to_robots(s.o.nice);
+  s.broadcaster = std::thread([&s, priority] {
+    yield_to_robots(priority);
     s.broadcast();
   });
   // Graphviz draws the plant now, at the caller's priority: at a page's first request it would

@@ -67,6 +67,9 @@ struct http_view_options {
   /// default): the robots' priority. +10 halved the robots' p99 excess in bench_http_view but
   /// starved the page on a machine with no core to spare (bench/README.md, "live view").
   int nice = 0;
+  /// The view's threads in Linux's SCHED_BATCH (at `nice`): their wake-ups do not preempt a
+  /// running thread, the robots' do preempt them, and they keep their fair share of the CPU.
+  bool batch = false;
   /// One line per start, operator action and refusal (no newline); any thread.
   std::function<void(std::string_view)> log;
 };
