@@ -45,3 +45,9 @@ if(TARGET musel_distributed)
   target_link_libraries(bench_petsc PRIVATE musel::distributed musel::musel MPI::MPI_CXX fmt::fmt)
   target_compile_options(bench_petsc PRIVATE ${MUSEL_WARNINGS})
 endif()
+# Robots and pages against a running musel serve --http, in a process of their own (the
+# server's RSS without the clients'; bench/README.md, "live view"). Not a Google Benchmark.
+add_executable(http_view_clients http_view_clients.cpp)
+target_link_libraries(http_view_clients PRIVATE musel::musel PkgConfig::HTTPLIB)
+target_compile_options(http_view_clients PRIVATE ${MUSEL_WARNINGS})
+target_compile_definitions(http_view_clients PRIVATE MUSEL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

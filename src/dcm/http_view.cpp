@@ -84,7 +84,8 @@ struct view_priority {
 };
 
 view_priority priority_for(const http_view_options& o) {
-  view_priority p{.batch = o.batch};
+  view_priority p;
+  p.batch = o.batch;
   if (o.nice > 0) {
     errno = 0;
     const int now = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));

@@ -61,14 +61,17 @@ struct http_view_options {
   /// added. None: /api/arena answers 404. Not an object: the constructor throws
   /// std::invalid_argument.
   std::optional<std::string> arena;
-  /// Added to the nice value of the view's threads (its listener, request and stream threads
-  /// and the broadcaster; Linux, at most 19), so that on a busy machine the DCM's robot I/O
-  /// thread goes first and a burst of page work does not delay a robot's reply. 0 (the
-  /// default): the robots' priority. +10 halved the robots' p99 excess in bench_http_view but
-  /// starved the page on a machine with no core to spare (bench/README.md, "live view").
+  /// Added to the nice value of the thread that calls start() to give the view's threads
+  /// theirs (its listener, request and stream threads and the broadcaster; Linux, at most 19),
+  /// so that on a busy machine the DCM's robot I/O thread goes first and a burst of page work
+  /// does not delay a robot's reply. 0 (the default): the robots' priority. +10 did not keep
+  /// the robots' p99 within 10 % in every batch of bench_http_view and slows the page on a
+  /// machine with no core to spare; +19 starves it (bench/README.md, "live view").
   int nice = 0;
   /// The view's threads in Linux's SCHED_BATCH (at `nice`): their wake-ups do not preempt a
   /// running thread, the robots' do preempt them, and they keep their fair share of the CPU.
+  /// Off by default: it did not starve the page, but it did not keep the robots' p99 within
+  /// 10 % in bench_http_view either (bench/README.md, "live view").
   bool batch = false;
   /// One line per start, operator action and refusal (no newline); any thread.
   std::function<void(std::string_view)> log;
