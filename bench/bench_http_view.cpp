@@ -32,6 +32,7 @@
 #include "musel/dcm/http_view.hpp"
 #include "musel/dcm/server.hpp"
 #include "musel/io/model_file.hpp"
+#include "robot_walk.hpp"
 
 namespace {
 
@@ -155,19 +156,12 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
       auto next_send =
           clock_type::now() + period * static_cast<long>(i) / static_cast<long>(robots);
       for (int k = 0; !stop; ++k) {
-        std::string event;
-        if (reply.decision) {
-          event = *reply.decision;
-        } else {
-          std::vector<event_id> unc;
-          for (const transition& t : g.out(static_cast<state_id>(reply.plant_state)))
-            if (!g.events().controllable(t.event)) unc.push_back(t.event);
-          if (unc.empty() || k % 30 == 29) {
-            reply = link.reset(rng());
-            continue;
-          }
-          event = g.events().name(unc[rng() % unc.size()]);
+        const std::optional<std::string> next = bench::next_robot_event(g, reply, k, rng);
+        if (!next) {
+          reply = link.reset(rng());
+          continue;
         }
+        const std::string& event = *next;
         if (period_ms > 0) {
           std::this_thread::sleep_until(next_send);
           if (measuring && clock_type::now() - next_send > std::chrono::milliseconds(1)) ++late;

@@ -24,6 +24,7 @@
 
 #include "musel/dcm/client.hpp"
 #include "musel/io/model_file.hpp"
+#include "robot_walk.hpp"
 
 namespace {
 
@@ -72,19 +73,12 @@ int main(int argc, char** argv) {
       dcm_reply reply = link.reset(static_cast<std::uint64_t>(i));
       auto next_send = clock_type::now() + period * i / robots;
       for (int k = 0; !stop; ++k) {
-        std::string event;
-        if (reply.decision) {
-          event = *reply.decision;
-        } else {
-          std::vector<event_id> unc;
-          for (const transition& t : g.out(static_cast<state_id>(reply.plant_state)))
-            if (!g.events().controllable(t.event)) unc.push_back(t.event);
-          if (unc.empty() || k % 30 == 29) {
-            reply = link.reset(rng());
-            continue;
-          }
-          event = g.events().name(unc[rng() % unc.size()]);
+        const std::optional<std::string> next = bench::next_robot_event(g, reply, k, rng);
+        if (!next) {
+          reply = link.reset(rng());
+          continue;
         }
+        const std::string& event = *next;
         std::this_thread::sleep_until(next_send);
         reply = link.report(event);
         if (!reply.ok) ++refused;
