@@ -32,7 +32,7 @@
 #include "musel/dcm/http_view.hpp"
 #include "musel/dcm/server.hpp"
 #include "musel/io/model_file.hpp"
-#include "robot_walk.hpp"
+#include "view_load.hpp"
 
 namespace {
 
@@ -199,29 +199,8 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
   for (std::size_t p = 0; view && p < pages; ++p)
     readers.emplace_back([&] {
       pthread_setname_np(pthread_self(), "bench-page");
-      httplib::Client stream("127.0.0.1", view->port());
-      httplib::Client fetch("127.0.0.1", view->port());
-      stream.set_read_timeout(30, 0);
-      std::string buffer;
-      stream.Get("/api/stream", [&](const char* data, std::size_t n) {
-        buffer.append(data, n);
-        for (std::size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
-          const std::string block = buffer.substr(0, end);
-          buffer.erase(0, end + 2);
-          const auto at = block.find("data: ");
-          if (at == std::string::npos) continue;
-          if (measuring) ++updates;
-          // The names in "changed" (a browser's own JSON parsing is not the server's work).
-          const std::string_view data = std::string_view(block).substr(at + 6);
-          const auto from = data.find("\"changed\":[");
-          const auto to = data.find(']', from);
-          if (from == std::string_view::npos || to == std::string_view::npos) continue;
-          const std::string_view names = data.substr(from, to - from);
-          for (const char* w : {"identification", "performance", "supervisor"})
-            if (names.find(w) != std::string_view::npos)
-              fetch.Get((std::string("/api/") + w).c_str());
-        }
-        return !close_pages.load();
+      bench::read_page(view->port(), close_pages, [&] {
+        if (measuring) ++updates;
       });
     });
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // pages open, robots settle

@@ -24,7 +24,7 @@
 
 #include "musel/dcm/client.hpp"
 #include "musel/io/model_file.hpp"
-#include "robot_walk.hpp"
+#include "view_load.hpp"
 
 namespace {
 
@@ -96,31 +96,7 @@ int main(int argc, char** argv) {
   sample("before the pages", 0);
   std::vector<std::thread> readers;
   for (int p = 0; p < pages; ++p)
-    readers.emplace_back([&] {
-      httplib::Client stream("127.0.0.1", http_port);
-      httplib::Client fetch("127.0.0.1", http_port);
-      stream.set_read_timeout(30, 0);
-      std::string buffer;
-      stream.Get("/api/stream", [&](const char* data, std::size_t n) {
-        buffer.append(data, n);
-        for (std::size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
-          const std::string block = buffer.substr(0, end);
-          buffer.erase(0, end + 2);
-          const auto at = block.find("data: ");
-          if (at == std::string::npos) continue;
-          ++updates;
-          const std::string_view d = std::string_view(block).substr(at + 6);
-          const auto from = d.find("\"changed\":[");
-          const auto to = d.find(']', from);
-          if (from == std::string_view::npos || to == std::string_view::npos) continue;
-          const std::string_view names = d.substr(from, to - from);
-          for (const char* w : {"identification", "performance", "supervisor"})
-            if (names.find(w) != std::string_view::npos)
-              fetch.Get((std::string("/api/") + w).c_str());
-        }
-        return !close_pages.load();
-      });
-    });
+    readers.emplace_back([&] { bench::read_page(http_port, close_pages, [&] { ++updates; }); });
   const auto t0 = clock_type::now();
   for (double left = seconds; left > 0; left -= 10) {
     std::this_thread::sleep_for(std::chrono::duration<double>(std::min(left, 10.0)));

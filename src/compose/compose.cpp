@@ -65,8 +65,7 @@ void advise_huge(void* data, std::size_t bytes) {
 template <class T>
 void grow(std::vector<T>& v, std::size_t at_least) {
   std::vector<T> bigger;
-  bigger.reserve(std::max({at_least, 2 * v.capacity(), std::size_t{1024}}));
-  advise_huge(bigger.data(), bigger.capacity() * sizeof(T));
+  detail::reserve_huge_pages(bigger, std::max({at_least, 2 * v.capacity(), std::size_t{1024}}));
   bigger.insert(bigger.end(), v.begin(), v.end());
   v.swap(bigger);
 }
@@ -132,8 +131,7 @@ struct explorer {
     bits = new_bits;
     const std::size_t size = std::size_t{1} << bits;
     slots = {};
-    slots.reserve(size);
-    advise_huge(slots.data(), size * sizeof(std::uint64_t));
+    detail::reserve_huge_pages(slots, size);
     slots.assign(size, empty);
     grow_at = (size / 4) * 3;
     const std::size_t mask = size - 1;

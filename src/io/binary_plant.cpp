@@ -716,8 +716,7 @@ void check_values(const double* chi, const unsigned char* marked, const double* 
 template <class T>
 std::vector<T> copy_array(const unsigned char* p, std::uint64_t count) {
   std::vector<T> out;
-  out.reserve(count);
-  detail::advise_huge_pages(out.data(), count * sizeof(T));
+  detail::reserve_huge_pages(out, count);
   if (reinterpret_cast<std::uintptr_t>(p) % alignof(T) == 0) {
     const T* typed = reinterpret_cast<const T*>(p);
     out.insert(out.end(), typed, typed + count);
