@@ -620,7 +620,8 @@ TEST(HttpView, AnAddressBeyondLoopbackNeedsAuth) {
 }
 
 // The view's threads (named musel-view) run in the scheduling class and at the nice asked
-// for: SCHED_BATCH is policy 3 in /proc/self/task/TID/stat (field 41), the nice field 19.
+// for: SCHED_BATCH is policy 3 in /proc/self/task/TID/stat (field 41), SCHED_IDLE 5, the nice
+// field 19.
 TEST(HttpView, TheViewsThreadsRunInTheSchedulingClassAndAtTheNiceAsked) {
   const auto view_threads = [] {
     std::vector<std::pair<int, int>> out;  // (policy, nice) of each musel-view thread
@@ -644,17 +645,23 @@ TEST(HttpView, TheViewsThreadsRunInTheSchedulingClassAndAtTheNiceAsked) {
   // The nice is added to the starting thread's, once (not again in a request thread that
   // inherited its listener's).
   const int base = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));
-  for (const auto& [batch, nice] : {std::pair{true, 0}, std::pair{true, 5}, std::pair{false, 3}}) {
-    rig r({.nice = nice, .batch = batch});
+  using enum view_scheduling;
+  for (const auto& [scheduling, nice] :
+       {std::pair{batch, 0}, std::pair{batch, 5}, std::pair{normal, 3}, std::pair{idle, 0}}) {
+    rig r({.nice = nice, .scheduling = scheduling});
     httplib::Client c = r.client();
     EXPECT_EQ(call(c, "GET", "/api/fleet").status, 200);
     int n = 0;
     c.Get("/api/stream", [&](const char*, std::size_t) { return ++n < 2; });
     const auto threads = view_threads();
     EXPECT_GE(threads.size(), 3u);  // the listener, the broadcaster, the pool
+    const int expected = scheduling == batch  ? SCHED_BATCH
+                         : scheduling == idle ? SCHED_IDLE
+                                              : SCHED_OTHER;
     for (const auto& [policy, its_nice] : threads) {
-      EXPECT_EQ(policy, batch ? SCHED_BATCH : SCHED_OTHER) << "batch " << batch;
-      EXPECT_EQ(its_nice, std::min(19, base + nice)) << "batch " << batch;
+      EXPECT_EQ(policy, expected) << "scheduling " << static_cast<int>(scheduling);
+      EXPECT_EQ(its_nice, std::min(19, base + nice))
+          << "scheduling " << static_cast<int>(scheduling);
     }
   }
 }

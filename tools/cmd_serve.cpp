@@ -90,6 +90,7 @@ struct serve_args {
   std::optional<std::string> http;
   bool http_operator = false;
   std::size_t http_max_streams = 128;
+  std::optional<std::string> http_scheduling;  // normal, batch or idle; none: normal
   common_options common;
 };
 
@@ -184,10 +185,15 @@ void run_serve(const serve_args& a) {
     v.load = o.load;
     v.tls = o.tls;
     v.max_streams = a.http_max_streams;
+    v.scheduling = a.http_scheduling == "idle"    ? view_scheduling::idle
+                   : a.http_scheduling == "batch" ? view_scheduling::batch
+                                                  : view_scheduling::normal;
     if (!quiet) v.log = server_log(a.log_format, "http");
     view = std::move(v);
   } else if (a.http_operator) {
     throw usage_error("--http-operator needs --http HOST:PORT");
+  } else if (a.http_scheduling) {
+    throw usage_error("--http-scheduling needs --http HOST:PORT");
   }
 
   std::string supervisor_name = config.supervisor_name;
@@ -363,6 +369,11 @@ void register_serve(CLI::App& app) {
   add_whole_option(*cmd, "--http-max-streams", a->http_max_streams,
                    "Live view: open pages (event streams) at most; one more gets 503", 1, 4096)
       ->capture_default_str();
+  cmd->add_option("--http-scheduling", a->http_scheduling,
+                  "Live view: the Linux scheduling class of its threads; idle: they run on the "
+                  "CPU the robots leave, so a busy machine may starve the page (docs/live-view.md)")
+      ->check(CLI::IsMember({"normal", "batch", "idle"}))
+      ->default_str("normal");  // shown only: unset means normal, and set needs --http
   add_common_options(*cmd, a->common);
   add_max_states_option(*cmd, a->common);
   cmd->callback([a] { run_serve(*a); });

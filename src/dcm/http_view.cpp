@@ -75,17 +75,17 @@ json name_or_null(const automaton& g, std::optional<event_id> e) {
   return e ? json(g.events().name(*e)) : json(nullptr);
 }
 
-// How the view's threads yield to the robots (http_view_options::nice, ::batch): the nice
+// How the view's threads yield to the robots (http_view_options::nice, ::scheduling): the nice
 // value they take, absolute (the starting thread's plus the option's, at most 19; an
 // increment would add up in a request thread that inherited its listener's), or none.
 struct view_priority {
   std::optional<int> nice;
-  bool batch = false;
+  view_scheduling scheduling = view_scheduling::normal;
 };
 
 view_priority priority_for(const http_view_options& o) {
   view_priority p;
-  p.batch = o.batch;
+  p.scheduling = o.scheduling;
   if (o.nice > 0) {
     errno = 0;
     const int now = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));
@@ -94,21 +94,22 @@ view_priority priority_for(const http_view_options& o) {
   return p;
 }
 
-// Once per thread: names the calling thread musel-view, puts it in SCHED_BATCH and at the
-// nice of `p`, so that the view's threads yield to the robots' I/O thread. Neither needs a
-// privilege; a failure leaves the thread as it was.
+// Once per thread: names the calling thread musel-view, puts it in the scheduling class and at
+// the nice of `p`, so that the view's threads yield to the robots' I/O thread. Neither needs a
+// privilege (both only lower the thread); a failure leaves the thread as it was.
 void yield_to_robots(const view_priority& p) {
   thread_local bool done = false;
   if (done) return;
   done = true;
   // Named, so that top -H and perf show the view's threads apart from the robots'.
   pthread_setname_np(pthread_self(), "musel-view");
-  // A SCHED_BATCH thread keeps its fair share (its weight is its nice's) but its wake-ups do
-  // not preempt the running thread: a page's burst waits for the robot's reply, not the reverse.
-  if (p.batch) {
+  // SCHED_BATCH: a fair share, but its wake-ups do not preempt the running thread. SCHED_IDLE:
+  // a robot thread that wakes on its core preempts it at once, whatever its virtual time.
+  if (p.scheduling != view_scheduling::normal) {
     sched_param param{};
     param.sched_priority = 0;
-    pthread_setschedparam(pthread_self(), SCHED_BATCH, &param);
+    pthread_setschedparam(
+        pthread_self(), p.scheduling == view_scheduling::batch ? SCHED_BATCH : SCHED_IDLE, &param);
   }
   if (p.nice) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), *p.nice);
 }

@@ -7,7 +7,8 @@
 // page's layout, style and script seconds (CDP Performance.getMetrics) are printed always.
 // With --trace FILE it records Chromium's timeline trace of the measured seconds instead and
 // prints, per event name on the page's main thread, the milliseconds a second (inclusive).
-//   node web/test/fleet_speed.mjs --musel BIN --source DIR --modules NODE_MODULES [--robots 50] [--seconds 10] [--profile FILE | --trace FILE]
+// --serve "ARGS" adds ARGS (split at spaces) to musel serve's, e.g. "--http-scheduling idle".
+//   node web/test/fleet_speed.mjs --musel BIN --source DIR --modules NODE_MODULES [--robots 50] [--seconds 10] [--serve "ARGS"] [--profile FILE | --trace FILE]
 import { spawn } from 'node:child_process';
 import { createRequire } from 'node:module';
 import fs from 'node:fs';
@@ -23,7 +24,7 @@ const traceFile = arg('--trace');
 const { chromium } = createRequire(path.join(path.resolve(modules), 'package.json'))('playwright-core');
 const dir = path.join(source, 'examples', 'robot');
 const child = spawn(musel, ['serve', '--model', path.join(dir, 'plant.yaml'), '--costs', path.join(dir, 'costs.csv'),
-  '--port', '0', '--http', '127.0.0.1:0', '--json', '--quiet'], { stdio: ['ignore', 'pipe', 'inherit'] });
+  '--port', '0', '--http', '127.0.0.1:0', '--json', '--quiet', ...arg('--serve', '').split(' ').filter(Boolean)], { stdio: ['ignore', 'pipe', 'inherit'] });
 const first = await new Promise((resolve) => { let b = ''; child.stdout.on('data', (d) => { b += d; if (b.includes('\n')) resolve(JSON.parse(b.split('\n')[0])); }); });
 const http = first.http.replace(/\/$/, '');
 const plant = await (await fetch(`${http}/api/plant`)).json();

@@ -33,6 +33,20 @@ struct http_asset {
   std::string_view bytes;
 };
 
+/// How the view's threads share the CPU with the robots (http_view_options::scheduling).
+enum class view_scheduling {
+  /// SCHED_OTHER: the robots' own class; the view's weight is its nice's.
+  normal,
+  /// SCHED_BATCH: a fair share, but its wake-ups do not preempt a running thread. Did not keep
+  /// the robots' p99 within 10 % in bench_http_view (bench/README.md, "live view").
+  batch,
+  /// SCHED_IDLE: the lowest weight there is, and any robot thread that wakes preempts the
+  /// view at once. The view runs on what the robots leave: the robots' p99 within 10 % of no
+  /// view. On a machine whose cores are all busy with other work it gets almost nothing (the
+  /// page did not load in 30 s beside two busy loops), and it cannot leave the class again.
+  idle,
+};
+
 struct http_view_options {
   /// Loopback by default; any other address needs `auth`, as the robot port does.
   std::string host = "127.0.0.1";
@@ -64,15 +78,13 @@ struct http_view_options {
   /// Added to the nice value of the thread that calls start() to give the view's threads
   /// theirs (its listener, request and stream threads and the broadcaster; Linux, at most 19),
   /// so that on a busy machine the DCM's robot I/O thread goes first and a burst of page work
-  /// does not delay a robot's reply. 0 (the default): the robots' priority. +10 did not keep
-  /// the robots' p99 within 10 % in every batch of bench_http_view and slows the page on a
-  /// machine with no core to spare; +19 starves it (bench/README.md, "live view").
+  /// does not delay a robot's reply. 0 (the default): the robots' priority. +10 took the
+  /// robots' p99 from +15 % to +8.9 % (its 95 % interval up to +11 %) in bench_http_view and
+  /// slows the page on a machine with no core to spare; +19 starves it (bench/README.md,
+  /// "live view").
   int nice = 0;
-  /// The view's threads in Linux's SCHED_BATCH (at `nice`): their wake-ups do not preempt a
-  /// running thread, the robots' do preempt them, and they keep their fair share of the CPU.
-  /// Off by default: it did not starve the page, but it did not keep the robots' p99 within
-  /// 10 % in bench_http_view either (bench/README.md, "live view").
-  bool batch = false;
+  /// The view's threads' Linux scheduling class (at `nice`); see view_scheduling.
+  view_scheduling scheduling = view_scheduling::normal;
   /// One line per start, operator action and refusal (no newline); any thread.
   std::function<void(std::string_view)> log;
 };
