@@ -111,6 +111,34 @@ struct run_result {
   std::vector<std::size_t> rss_samples;  // KiB, every 10 s while measuring (with the view)
 };
 
+// One robot's sending schedule: with a period, a send every period from `next` (a robot more
+// than a period behind skips the slots it missed and counts them); without (0), as fast as it
+// can with 1 ms between round trips. Counts go to the run's shared counters while `counting`.
+struct send_schedule {
+  std::chrono::milliseconds period;
+  clock_type::time_point next;
+
+  // Before a send: sleeps until its slot; a send that starts over 1 ms late is counted.
+  void wait(bool counting, std::atomic<std::uint64_t>& late) {
+    if (period.count() == 0) return;
+    std::this_thread::sleep_until(next);
+    if (counting && clock_type::now() - next > std::chrono::milliseconds(1)) ++late;
+  }
+  // After the reply (at `t1`): the next slot.
+  void advance(clock_type::time_point t1, bool counting, std::atomic<std::uint64_t>& missed) {
+    if (period.count() == 0) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      return;
+    }
+    next += period;
+    if (t1 - next > period) {
+      const auto behind = (t1 - next) / period;
+      if (counting) missed += static_cast<std::uint64_t>(behind);
+      next += period * behind;
+    }
+  }
+};
+
 http_view_options view_options(int view_mode, std::size_t pages) {
   http_view_options vo;
   vo.max_streams = std::max<std::size_t>(pages, 1) + 4;
@@ -172,35 +200,21 @@ run_result run(std::size_t robots, std::size_t pages, double seconds, int view_m
       dcm_reply reply = link.reset(i);
       ++ready;
       // The robots' schedules are spread over one period, so that they do not all send at once.
-      auto next_send =
-          clock_type::now() + period * static_cast<long>(i) / static_cast<long>(robots);
+      send_schedule schedule{
+          period, clock_type::now() + period * static_cast<long>(i) / static_cast<long>(robots)};
       for (int k = 0; !stop; ++k) {
         const std::optional<std::string> next = bench::next_robot_event(g, reply, k, rng);
         if (!next) {
           reply = link.reset(rng());
           continue;
         }
-        const std::string& event = *next;
-        if (period_ms > 0) {
-          std::this_thread::sleep_until(next_send);
-          if (measuring && clock_type::now() - next_send > std::chrono::milliseconds(1)) ++late;
-        }
+        schedule.wait(measuring, late);
         const auto t0 = clock_type::now();
-        reply = link.report(event);
+        reply = link.report(*next);
         const auto t1 = clock_type::now();
         if (!reply.ok) ++refused;
         if (measuring) mine.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
-        if (period_ms == 0) {
-          std::this_thread::sleep_for(std::chrono::milliseconds(1));
-          continue;
-        }
-        next_send += period;
-        // A robot more than a period behind skips the slots it missed (and counts them).
-        if (t1 - next_send > period) {
-          const auto behind = (t1 - next_send) / period;
-          if (measuring) missed += static_cast<std::uint64_t>(behind);
-          next_send += period * behind;
-        }
+        schedule.advance(t1, measuring, missed);
       }
       link.close();
       std::lock_guard lock(m);
@@ -385,13 +399,10 @@ interleaved_result run_interleaved(std::size_t robots, std::size_t pages, double
       std::array<dcm_reply, 2> replies{links[0]->reset(i), links[1]->reset(i)};
       std::array<int, 2> steps{0, 0};
       ++ready;
-      auto next_send =
-          clock_type::now() + period * static_cast<long>(i) / static_cast<long>(robots);
+      send_schedule schedule{
+          period, clock_type::now() + period * static_cast<long>(i) / static_cast<long>(robots)};
       while (!stop) {
-        if (period_ms > 0) {
-          std::this_thread::sleep_until(next_send);
-          if (phase >= 0 && clock_type::now() - next_send > std::chrono::milliseconds(1)) ++late;
-        }
+        schedule.wait(phase >= 0, late);
         const long at = phase.load();
         const int which = at < 0 ? 0 : static_cast<int>(at % 2);
         dcm_reply& reply = replies[which];
@@ -401,21 +412,12 @@ interleaved_result run_interleaved(std::size_t robots, std::size_t pages, double
         reply = next ? links[which]->report(*next) : links[which]->reset(rng());
         const auto t1 = clock_type::now();
         if (!reply.ok) ++refused;
-        // Counted when the phase is the same at the end and past its first fifth.
+        // Counted when the phase is the same at the end and past its settle time.
         if (at >= 0 && phase.load() == at && static_cast<std::size_t>(at) < phases &&
             t0.time_since_epoch() - clock_type::duration(phase_start.load()) >= settle)
           mine[static_cast<std::size_t>(at)].push_back(
               std::chrono::duration<double, std::milli>(t1 - t0).count());
-        if (period_ms == 0) {
-          std::this_thread::sleep_for(std::chrono::milliseconds(1));
-          continue;
-        }
-        next_send += period;
-        if (t1 - next_send > period) {
-          const auto behind = (t1 - next_send) / period;
-          if (phase >= 0) missed += static_cast<std::uint64_t>(behind);
-          next_send += period * behind;
-        }
+        schedule.advance(t1, phase >= 0, missed);
       }
       for (auto& l : links) l->close();
       std::lock_guard lock(m);
